@@ -1,0 +1,179 @@
+"""The vss_pin exception tree.
+
+Every error the library raises on purpose is a :class:`VSSError`. Each message
+names the problem and the fix, and each exception carries the data behind it as
+attributes, so that callers can react without parsing text.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from difflib import get_close_matches
+
+import numpy as np
+
+
+class VSSError(Exception):
+    """Root of every error raised by vss_pin."""
+
+
+class VSSWarning(UserWarning):
+    """Root of every warning emitted by vss_pin."""
+
+
+class InputError(VSSError, ValueError):
+    """A value given by the caller is out of range or of the wrong shape."""
+
+
+class RobotLoadError(VSSError):
+    """A robot could not be loaded (missing file, bad URDF, unknown name...)."""
+
+    def __init__(self, message: str, *, source: str | None = None) -> None:
+        super().__init__(message)
+        self.source = source
+
+
+class UnknownNameError(VSSError, KeyError):
+    """A name (robot, frame, joint, design...) is not one of the valid names.
+
+    Attributes:
+        kind: what was looked up, e.g. ``"frame"``.
+        name: the name asked for.
+        valid: the valid names.
+    """
+
+    def __init__(self, kind: str, name: str, valid: Sequence[str], hint: str = "") -> None:
+        self.kind = kind
+        self.name = name
+        self.valid = list(valid)
+        close = get_close_matches(str(name), self.valid, n=5, cutoff=0.5)
+        msg = f"unknown {kind} {name!r}"
+        if close:
+            msg += f"; did you mean {', '.join(map(repr, close))}?"
+        shown = ", ".join(map(repr, self.valid[:40]))
+        more = f" (+{len(self.valid) - 40} more)" if len(self.valid) > 40 else ""
+        msg += f" Valid {kind} names: {shown}{more}."
+        if hint:
+            msg += " " + hint
+        super().__init__(msg)
+
+    def __str__(self) -> str:  # KeyError would add quotes around the message
+        return str(self.args[0])
+
+
+class InfeasibleBoundsError(VSSError):
+    """No sliding design with a guarantee exists for this robot and Θ.
+
+    Raised when a joint's control direction is uncertain (p_i^min ≤ 0,
+    theory.md C1), or when the full design's coupled-gain system has spectral
+    radius ρ(C) ≥ 1 (theory.md D2).
+
+    Attributes:
+        rho: spectral radius of C with σ = 1, or ``None``.
+        joint: the offending joint's name, or ``None``.
+        p_min: that joint's sampled lower bound on P_ii, or ``None``.
+    """
+
+    REMEDIES = (
+        "add gearing (armature=... in load_robot, reflected rotor inertia J r^2 [kg m^2]), "
+        "narrow the uncertainty set (a smaller payload range or inertia scale), "
+        "restrict the workspace (configurations=... in estimate_bounds), "
+        "or use Design.DECOUPLED / Design.SIMPLIFIED, which need no rho < 1"
+    )
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        rho: float | None = None,
+        joint: str | None = None,
+        p_min: float | None = None,
+    ) -> None:
+        super().__init__(message)
+        self.rho = rho
+        self.joint = joint
+        self.p_min = p_min
+
+
+class DivergenceError(VSSError):
+    """A closed-loop simulation left the range of sane states.
+
+    Attributes:
+        t: time of the first bad sample [s].
+        joint: index of the first offending joint.
+        last_good: the last good state, a dict with ``t``, ``q`` and ``v``.
+        partial: the partial ``RunResult`` up to the last good sample, if any.
+    """
+
+    def __init__(
+        self, message: str, *, t: float, joint: int, last_good: dict, partial: object = None
+    ) -> None:
+        super().__init__(message)
+        self.t = t
+        self.joint = joint
+        self.last_good = last_good
+        self.partial = partial
+
+
+class TrajectoryError(VSSError):
+    """A trajectory cannot be built or leaves the robot's limits."""
+
+
+class ConfigError(VSSError):
+    """A configuration file or command-line value is invalid."""
+
+
+class ResultFileError(VSSError):
+    """A saved result file is missing, corrupted, or from another robot."""
+
+
+class MissingExtraError(VSSError, ImportError):
+    """An optional dependency is not installed."""
+
+    def __init__(self, module: str, extra: str) -> None:
+        super().__init__(
+            f"the optional module {module!r} is not installed; "
+            f"install it with `pip install 'vss_pin[{extra}]'`"
+        )
+
+
+class DiscreteStabilityWarning(VSSWarning):
+    """The discrete-time condition β k̄ T / Φ < 2 (theory.md D6) is violated."""
+
+
+def as_joint_vector(value: float | Iterable[float], n: int, name: str, *, unit: str = "") -> np.ndarray:
+    """Broadcast a scalar or check a per-joint vector.
+
+    Args:
+        value: a scalar or a sequence of length ``n``.
+        n: number of joints (degrees of freedom, nv).
+        name: the parameter's name, for the error message.
+        unit: the unit, for the error message.
+
+    Returns:
+        A new float array of shape ``(n,)``.
+
+    Raises:
+        InputError: wrong length or non-finite entries.
+    """
+    arr = np.array(value, dtype=float, copy=True)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise InputError(
+            f"`{name}` must be a scalar or a vector of length {n} (one per joint), "
+            f"got shape {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"`{name}` must be finite, got {arr}{(' ' + unit) if unit else ''}")
+    return arr
+
+
+def check_vector(value: object, n: int, name: str) -> np.ndarray:
+    """Return ``value`` as a finite float vector of length ``n`` or raise InputError."""
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (n,):
+        raise InputError(f"`{name}` must have shape ({n},), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"`{name}` must be finite, got {arr}")
+    return arr
