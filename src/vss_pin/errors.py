@@ -161,8 +161,7 @@ def as_joint_vector(value: float | Iterable[float], n: int, name: str, *, unit: 
         arr = np.full(n, float(arr))
     if arr.shape != (n,):
         raise InputError(
-            f"`{name}` must be a scalar or a vector of length {n} (one per joint), "
-            f"got shape {arr.shape}"
+            f"`{name}` must be a scalar or a vector of length {n} (one per joint), got shape {arr.shape}"
         )
     if not np.all(np.isfinite(arr)):
         raise InputError(f"`{name}` must be finite, got {arr}{(' ' + unit) if unit else ''}")

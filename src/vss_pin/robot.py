@@ -199,9 +199,7 @@ class Robot:
         Used by :class:`vss_pin.Uncertainty` to build plants. ``model`` is copied.
         """
         if model.nq != self.nq or model.nv != self.nv:
-            raise InputError(
-                f"model has nq={model.nq}, nv={model.nv}; expected nq={self.nq}, nv={self.nv}"
-            )
+            raise InputError(f"model has nq={model.nq}, nv={model.nv}; expected nq={self.nq}, nv={self.nv}")
         return Robot(
             model,
             name=name or self.name,
@@ -216,9 +214,7 @@ class Robot:
     def same_structure(self, other: Robot) -> bool:
         """True when ``other`` has the same joints (names and sizes), e.g. a plant of this robot."""
         return (
-            other.nq == self.nq
-            and other.nv == self.nv
-            and list(other.model.names) == list(self._model.names)
+            other.nq == self.nq and other.nv == self.nv and list(other.model.names) == list(self._model.names)
         )
 
     # -------------------------------------------------------------- dynamics
@@ -259,7 +255,7 @@ class Robot:
         return pin.difference(self._model, q0, q1)
 
     def integrate(self, q: np.ndarray, dv: np.ndarray) -> np.ndarray:
-        """q ⊕ dv (``pin.integrate``)."""
+        """Q ⊕ dv (``pin.integrate``)."""
         return pin.integrate(self._model, q, dv)
 
     def random_configuration(self, rng: np.random.Generator) -> np.ndarray:
@@ -340,7 +336,12 @@ class Robot:
                 lo[sl], hi[sl] = -1.0, 1.0
                 continue
             big = UNLIMITED_STROKE if "Prismatic" in joint.shortname() else UNLIMITED_ANGLE
-            bad = ~np.isfinite(lo[sl]) | ~np.isfinite(hi[sl]) | (hi[sl] - lo[sl] <= 0) | (np.abs(lo[sl]) > _HUGE)
+            bad = (
+                ~np.isfinite(lo[sl])
+                | ~np.isfinite(hi[sl])
+                | (hi[sl] - lo[sl] <= 0)
+                | (np.abs(lo[sl]) > _HUGE)
+            )
             if np.any(bad):
                 lo[sl] = np.where(bad, -big, lo[sl])
                 hi[sl] = np.where(bad, big, hi[sl])
@@ -431,7 +432,9 @@ def _actuator_file(urdf: Path) -> Path:
     return urdf.with_name(urdf.stem + ".actuators.toml")
 
 
-def _build_models(path: Path, package_dirs: list[str]) -> tuple[pin.Model, pin.GeometryModel | None, pin.GeometryModel | None]:
+def _build_models(
+    path: Path, package_dirs: list[str]
+) -> tuple[pin.Model, pin.GeometryModel | None, pin.GeometryModel | None]:
     """Parse a URDF or MJCF file, wrapping parser failures in RobotLoadError."""
     if not path.exists():
         raise RobotLoadError(f"robot file not found: {path}. Check the path.", source=str(path))
@@ -451,8 +454,12 @@ def _build_models(path: Path, package_dirs: list[str]) -> tuple[pin.Model, pin.G
                 model = pin.buildModelFromUrdf(str(path))
                 visual = collision = None
                 try:
-                    visual = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL, package_dirs=package_dirs)
-                    collision = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.COLLISION, package_dirs=package_dirs)
+                    visual = pin.buildGeomFromUrdf(
+                        model, str(path), pin.GeometryType.VISUAL, package_dirs=package_dirs
+                    )
+                    collision = pin.buildGeomFromUrdf(
+                        model, str(path), pin.GeometryType.COLLISION, package_dirs=package_dirs
+                    )
                 except Exception as exc:  # meshes are optional for control
                     warnings.warn(
                         f"{path}: geometry not loaded ({exc}); the robot can be controlled "
@@ -579,7 +586,9 @@ def load_robot(
     for jname, act in actuators.items():
         if not model.existJointName(jname):
             raise UnknownNameError(
-                "joint", jname, [model.names[j] for j in range(1, model.njoints)],
+                "joint",
+                jname,
+                [model.names[j] for j in range(1, model.njoints)],
                 hint=f"Fix {_actuator_file(path).name}.",
             )
         j = model.getJointId(jname)
@@ -615,9 +624,13 @@ def load_robot(
             model_r = pin.buildReducedModel(model, ids, q0)
         if q_ref is not None:
             keep = [j for j in range(1, model.njoints) if j not in ids]
-            q_ref = np.concatenate(
-                [q_ref[model.joints[j].idx_q : model.joints[j].idx_q + model.joints[j].nq] for j in keep]
-            ) if keep else None
+            q_ref = (
+                np.concatenate(
+                    [q_ref[model.joints[j].idx_q : model.joints[j].idx_q + model.joints[j].nq] for j in keep]
+                )
+                if keep
+                else None
+            )
         model = model_r
 
     if model.nv > 0:

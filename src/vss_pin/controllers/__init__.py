@@ -1,0 +1,1 @@
+"""controllers subpackage of vss_pin."""

@@ -1,0 +1,1 @@
+"""studies subpackage of vss_pin."""

@@ -1,0 +1,360 @@
+"""The uncertainty set Θ and the plants drawn from it (theory.md A2, A3).
+
+A plant is a true Pinocchio model: the controller's nominal model with every
+link's ten inertial parameters scaled by α_k, the armature and the viscous
+friction scaled, and a payload of mass m_p at the payload frame. Scaling all
+ten parameters of a body by one factor keeps every sample physically
+consistent (a positive mass and a positive definite inertia).
+
+Because every item enters the dynamics linearly, h − ĥ and M − M̂ are linear
+in the parameter vector ``θ = (α_1..α_K, m_p, ρ_J-scale, ρ_F-scale)``
+(theory.md C4); :meth:`Uncertainty.parameter_box` exposes that box.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import InputError, UnknownNameError
+from .robot import Robot
+
+#: Above this many vertices, :meth:`Uncertainty.vertices` returns a subset.
+MAX_VERTICES = 64
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """One point θ of the uncertainty set.
+
+    Attributes:
+        link_scale: α_k per link (one per joint body) [-].
+        payload: payload mass m_p [kg].
+        armature_scale: factor on every rotor inertia [-].
+        friction_scale: factor on every viscous friction coefficient [-].
+    """
+
+    link_scale: tuple[float, ...]
+    payload: float
+    armature_scale: float = 1.0
+    friction_scale: float = 1.0
+
+    def label(self) -> str:
+        """A short human-readable description, e.g. for plot legends."""
+        a = np.asarray(self.link_scale)
+        links = f"{a[0]:.2f}" if np.allclose(a, a[0]) else f"{a.min():.2f}..{a.max():.2f}"
+        return (
+            f"links x{links}, payload {self.payload:.2f} kg, armature x{self.armature_scale:.2f}, "
+            f"friction x{self.friction_scale:.2f}"
+        )
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """The uncertainty set Θ of theory.md A3.
+
+    Attributes:
+        inertia: ρ_I, each link's inertial parameters scale in [1 − ρ_I, 1 + ρ_I].
+        armature: ρ_J, the rotor inertia (armature) scale in [1 − ρ_J, 1 + ρ_J].
+        payload: (m_min, m_max), the payload mass interval [kg].
+        payload_nominal: m̂_p, the payload the controller assumes [kg].
+        payload_frame: the frame that carries the payload (default: the
+            robot's end-effector frame).
+        payload_radius: radius of the payload modelled as a solid sphere [m];
+            0 gives a point mass.
+        friction: ρ_F, the viscous friction scale in [1 − ρ_F, 1 + ρ_F].
+
+    The paper's set is ``Uncertainty(inertia=0.2, payload=(0, 3), payload_nominal=1.5)``,
+    the default.
+    """
+
+    inertia: float = 0.2
+    armature: float = 0.0
+    payload: tuple[float, float] = (0.0, 3.0)
+    payload_nominal: float = 1.5
+    payload_frame: str | None = None
+    payload_radius: float = 0.0
+    friction: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("inertia", "armature", "friction"):
+            val = getattr(self, name)
+            if not isinstance(val, (int, float)) or not math.isfinite(val) or not 0.0 <= val < 1.0:
+                raise InputError(f"`{name}` is a relative uncertainty and must be in [0, 1), got {val!r}")
+        try:
+            lo, hi = (float(x) for x in self.payload)
+        except (TypeError, ValueError) as exc:
+            raise InputError(
+                f"`payload` must be a (min, max) pair of masses [kg], got {self.payload!r}"
+            ) from exc
+        object.__setattr__(self, "payload", (lo, hi))
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            raise InputError(f"`payload` bounds must be finite, got {self.payload!r}")
+        if lo < 0:
+            raise InputError(f"payload mass must be >= 0 kg, got min {lo} kg")
+        if lo > hi:
+            raise InputError(f"payload interval has min {lo} kg > max {hi} kg; swap them")
+        nom = float(self.payload_nominal)
+        object.__setattr__(self, "payload_nominal", nom)
+        if not lo <= nom <= hi:
+            raise InputError(f"`payload_nominal` = {nom} kg must lie in the payload interval [{lo}, {hi}] kg")
+        if not math.isfinite(self.payload_radius) or self.payload_radius < 0:
+            raise InputError(f"`payload_radius` must be >= 0 m, got {self.payload_radius}")
+
+    # ------------------------------------------------------------------ helpers
+    @classmethod
+    def none(cls) -> Uncertainty:
+        """The empty set: the plant equals the nominal model."""
+        return cls(inertia=0.0, payload=(0.0, 0.0), payload_nominal=0.0)
+
+    @classmethod
+    def paper(cls) -> Uncertainty:
+        """The paper's set: links ±20 %, payload 0–3 kg, nominal 1.5 kg."""
+        return cls(inertia=0.2, payload=(0.0, 3.0), payload_nominal=1.5)
+
+    @property
+    def is_empty(self) -> bool:
+        """True when Θ holds a single point."""
+        return (
+            self.inertia == 0
+            and self.armature == 0
+            and self.friction == 0
+            and self.payload[0] == self.payload[1]
+        )
+
+    def frame_id(self, robot: Robot) -> int:
+        """Pinocchio id of the payload frame."""
+        name = self.payload_frame or robot.ee_frame
+        if not robot.model.existFrame(name):
+            raise UnknownNameError(
+                "frame", name, [f.name for f in robot.model.frames], hint="Fix payload_frame=..."
+            )
+        return int(robot.model.getFrameId(name))
+
+    def payload_inertia(self, robot: Robot, mass: float) -> tuple[int, pin.Inertia]:
+        """(parent joint id, spatial inertia in that joint's frame) of a payload of ``mass`` [kg]."""
+        frame = robot.model.frames[self.frame_id(robot)]
+        r = self.payload_radius
+        rot = np.eye(3) * (0.4 * mass * r * r)
+        inertia = pin.Inertia(mass, frame.placement.translation.copy(), rot)
+        return int(frame.parentJoint), inertia
+
+    def n_links(self, robot: Robot) -> int:
+        """Number of links K (one body per joint)."""
+        return robot.model.njoints - 1
+
+    # ------------------------------------------------------------------ plants
+    def nominal_params(self, robot: Robot) -> PlantParams:
+        """θ̂: every scale at 1 and the nominal payload."""
+        return PlantParams((1.0,) * self.n_links(robot), self.payload_nominal)
+
+    def nominal(self, robot: Robot) -> Robot:
+        """The model the controller believes (theory.md A2): links as in the URDF, payload m̂_p.
+
+        ``robot`` is taken to be the payload-free URDF model.
+        """
+        return self.plant_from(robot, self.nominal_params(robot), name=f"{robot.name}:nominal")
+
+    def plant(
+        self,
+        robot: Robot,
+        *,
+        payload: float | None = None,
+        link_scale: float | Sequence[float] = 1.0,
+        armature_scale: float = 1.0,
+        friction_scale: float = 1.0,
+    ) -> Robot:
+        """A specific true plant.
+
+        Args:
+            robot: the payload-free robot (as loaded from the URDF).
+            payload: payload mass [kg] (default: the nominal payload).
+            link_scale: α, a scalar or one factor per link.
+            armature_scale: factor on every rotor inertia.
+            friction_scale: factor on every viscous friction coefficient.
+
+        Values outside Θ are allowed (for stress tests); they are not clipped.
+        """
+        k = self.n_links(robot)
+        alpha = np.array(link_scale, dtype=float)
+        if alpha.ndim == 0:
+            alpha = np.full(k, float(alpha))
+        if alpha.shape != (k,):
+            raise InputError(
+                f"`link_scale` must be a scalar or {k} factors (one per link), got shape {alpha.shape}"
+            )
+        params = PlantParams(
+            tuple(float(a) for a in alpha),
+            self.payload_nominal if payload is None else float(payload),
+            float(armature_scale),
+            float(friction_scale),
+        )
+        return self.plant_from(robot, params)
+
+    def plant_from(self, robot: Robot, params: PlantParams, *, name: str | None = None) -> Robot:
+        """Build the true plant of one parameter point θ."""
+        alpha = np.asarray(params.link_scale, dtype=float)
+        if alpha.shape != (self.n_links(robot),):
+            raise InputError(
+                f"PlantParams has {alpha.size} link scales, robot has {self.n_links(robot)} links"
+            )
+        if not np.all(np.isfinite(alpha)) or np.any(alpha <= 0):
+            raise InputError(f"link scales must be finite and > 0, got {alpha}")
+        if not math.isfinite(params.payload) or params.payload < 0:
+            raise InputError(f"payload mass must be a finite value >= 0 kg, got {params.payload}")
+        if params.armature_scale < 0 or params.friction_scale < 0:
+            raise InputError("armature and friction scales must be >= 0")
+        model = robot.model.copy()
+        for j in range(1, model.njoints):
+            model.inertias[j] = pin.Inertia.FromDynamicParameters(
+                alpha[j - 1] * robot.model.inertias[j].toDynamicParameters()
+            )
+        if params.payload > 0:
+            parent, inertia = self.payload_inertia(robot, params.payload)
+            model.inertias[parent] = model.inertias[parent] + inertia
+        model.armature = robot.model.armature * params.armature_scale
+        model.damping = robot.model.damping * params.friction_scale
+        return robot.with_model(model, name=name or f"{robot.name}:plant")
+
+    def sample_params(self, robot: Robot, rng: np.random.Generator) -> PlantParams:
+        """Draw θ uniformly from the box Θ."""
+        k = self.n_links(robot)
+        return PlantParams(
+            tuple(rng.uniform(1 - self.inertia, 1 + self.inertia, size=k).tolist()),
+            float(rng.uniform(*self.payload)),
+            float(rng.uniform(1 - self.armature, 1 + self.armature)),
+            float(rng.uniform(1 - self.friction, 1 + self.friction)),
+        )
+
+    def sample_plant(self, robot: Robot, rng: np.random.Generator) -> Robot:
+        """A random plant from a seeded ``numpy.random.Generator``."""
+        return self.plant_from(robot, self.sample_params(robot, rng))
+
+    def vertex_params(self, robot: Robot, *, limit: int = MAX_VERTICES) -> list[PlantParams]:
+        """The vertices of Θ (only the axes with non-zero width).
+
+        With K links the box has up to 2^(K+3) vertices. When that exceeds
+        ``limit``, the vertices with all links at the same end (the usual worst
+        cases) are kept, and the rest are a deterministic random subset.
+        """
+        k = self.n_links(robot)
+        pay = sorted(set(self.payload))
+        arm = sorted({1 - self.armature, 1 + self.armature})
+        fri = sorted({1 - self.friction, 1 + self.friction})
+        link_ends = sorted({1 - self.inertia, 1 + self.inertia})
+        others = list(itertools.product(pay, arm, fri))
+        total = len(link_ends) ** k * len(others)
+        out: list[PlantParams] = []
+        if total <= limit:
+            for links in itertools.product(link_ends, repeat=k):
+                out += [PlantParams(tuple(links), p, a, f) for p, a, f in others]
+            return out
+        for end in link_ends:  # uniform link scales first
+            out += [PlantParams((end,) * k, p, a, f) for p, a, f in others]
+        rng = np.random.default_rng(20240601)
+        seen = {o for o in out}
+        while len(out) < limit:
+            links = tuple(rng.choice(link_ends, size=k).tolist())
+            p, a, f = others[int(rng.integers(len(others)))]
+            cand = PlantParams(links, p, a, f)
+            if cand not in seen:
+                seen.add(cand)
+                out.append(cand)
+        return out
+
+    def vertices(self, robot: Robot, *, limit: int = MAX_VERTICES) -> list[Robot]:
+        """The plants at the vertices of Θ (see :meth:`vertex_params`)."""
+        return [self.plant_from(robot, p) for p in self.vertex_params(robot, limit=limit)]
+
+    def worst_vertex(self, robot: Robot) -> Robot:
+        """The heaviest plant: largest payload, links and armature at +ρ (theory.md G1 tests)."""
+        k = self.n_links(robot)
+        return self.plant_from(
+            robot,
+            PlantParams((1 + self.inertia,) * k, self.payload[1], 1 + self.armature, 1 + self.friction),
+            name=f"{robot.name}:worst",
+        )
+
+    # ------------------------------------------------------- linear structure
+    def parameter_box(self, robot: Robot) -> ParameterBox:
+        """The linear parameterisation of h − ĥ used by the closed-form bound (C4)."""
+        return ParameterBox.build(self, robot)
+
+
+@dataclass(frozen=True)
+class ParameterBox:
+    """π − π̂ = Σ_k (α_k − 1) π_k + (m_p − m̂_p) π_p, with the box of each coefficient.
+
+    Attributes:
+        link_params: (K, 10) nominal dynamic parameters π_k of each link (no payload).
+        payload_params: (10 K,) dynamic parameters of a 1 kg payload, placed in
+            its parent body's block.
+        payload_center: centre of m_p − m̂_p [kg].
+        payload_radius: half-width of m_p [kg].
+        inertia: ρ_I.
+        friction: ρ_F.
+    """
+
+    link_params: np.ndarray
+    payload_params: np.ndarray
+    payload_center: float
+    payload_radius: float
+    inertia: float
+    friction: float
+
+    @classmethod
+    def build(cls, unc: Uncertainty, robot: Robot) -> ParameterBox:
+        """Collect the nominal link parameters and the unit payload's parameters."""
+        model = robot.model
+        k = model.njoints - 1
+        links = np.array([model.inertias[j].toDynamicParameters() for j in range(1, k + 1)])
+        pay = np.zeros(10 * k)
+        parent, inertia = unc.payload_inertia(robot, 1.0)
+        pay[10 * (parent - 1) : 10 * parent] = inertia.toDynamicParameters()
+        lo, hi = unc.payload
+        return cls(
+            links,
+            pay,
+            0.5 * (lo + hi) - unc.payload_nominal,
+            0.5 * (hi - lo),
+            unc.inertia,
+            unc.friction,
+        )
+
+    def dh_interval(
+        self, regressor: np.ndarray, damping: np.ndarray, v: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Centre and radius of h_j − ĥ_j over Θ at one state, in closed form (theory.md C4).
+
+        h − ĥ is linear in θ, so over the box it fills the interval
+        ``centre ± radius`` exactly, with centre = c_p Y π_p and
+        radius = ρ_I Σ_k |Y_k π_k| + r_p |Y π_p| + ρ_F |F̂_v v|.
+
+        Args:
+            regressor: Y(q, v, 0) from ``pin.computeJointTorqueRegressor`` (nv × 10K).
+            damping: nominal viscous friction F̂_v per DOF [N·m·s/rad].
+            v: joint velocity [rad/s].
+
+        Returns:
+            (centre, radius), each of shape (nv,) [N·m].
+        """
+        k = self.link_params.shape[0]
+        per_link = np.einsum("jkp,kp->jk", regressor.reshape(-1, k, 10), self.link_params)
+        h_pay = regressor @ self.payload_params
+        centre = self.payload_center * h_pay
+        radius = (
+            self.inertia * np.abs(per_link).sum(axis=1)
+            + self.payload_radius * np.abs(h_pay)
+            + self.friction * np.abs(damping * v)
+        )
+        return centre, radius
+
+    def max_abs_dh(self, regressor: np.ndarray, damping: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Max over Θ of |h_j − ĥ_j| at one state: |centre| + radius [N·m] (C4)."""
+        centre, radius = self.dh_interval(regressor, damping, v)
+        return np.abs(centre) + radius
