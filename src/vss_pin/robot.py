@@ -371,8 +371,8 @@ def robot_names() -> list[str]:
     return builtin_robot_names() + _erd_names()
 
 
-def _erd_paths(name: str) -> tuple[Path, list[str], Path | None, str | None]:
-    """URDF path, package dirs, SRDF path and reference posture of an ERD robot."""
+def _erd_paths(name: str) -> tuple[Path, list[str], Path | None, str | None, bool]:
+    """URDF path, package dirs, SRDF path, reference posture and rotor flag of an ERD robot."""
     import example_robot_data as erd
     from example_robot_data.robots_loader import getModelPath
 
@@ -390,7 +390,13 @@ def _erd_paths(name: str) -> tuple[Path, list[str], Path | None, str | None]:
         srdf = root / loader.path / loader.srdf_subpath / loader.srdf_filename
         if not srdf.exists():
             srdf = None
-    return root / sub, [str(root.parent.parent), str(root)], srdf, loader.ref_posture
+    return (
+        root / sub,
+        [str(root.parent.parent), str(root)],
+        srdf,
+        loader.ref_posture,
+        bool(loader.has_rotor_parameters),
+    )
 
 
 def read_actuators(path: Path) -> dict[str, ActuatorSpec]:
@@ -560,6 +566,7 @@ def load_robot(
     src = str(source)
     srdf = None
     ref_posture = None
+    rotor_params = False
     dirs = list(package_dirs)
     path = Path(src).expanduser()
     looks_like_path = path.suffix.lower() in (".urdf", ".xml", ".mjcf") or os.sep in src
@@ -567,7 +574,7 @@ def load_robot(
         path = DATA_DIR / f"{src}.urdf"
         robot_name = name or src
     elif not looks_like_path and src in _erd_names():
-        path, erd_dirs, srdf, ref_posture = _erd_paths(src)
+        path, erd_dirs, srdf, ref_posture, rotor_params = _erd_paths(src)
         dirs += erd_dirs
         robot_name = name or src
     elif looks_like_path or path.exists():
@@ -597,6 +604,12 @@ def load_robot(
         model.damping[iv] = model.damping[iv] + act.damping
 
     q_ref = None
+    if srdf is not None and rotor_params:
+        # As example-robot-data's own loader does: the SRDF gives rotor inertia and
+        # gear ratio, and armature = J r² (talos_arm: 1e-5 kg·m² × 100² = 0.1 kg·m²).
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            pin.loadRotorParameters(model, str(srdf), False)
+        model.armature = np.multiply(model.rotorInertia, np.square(model.rotorGearRatio))
     if srdf is not None and ref_posture:
         try:
             with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
