@@ -447,6 +447,8 @@ def _build_models(
     if not path.is_file():
         raise RobotLoadError(f"robot path {path} is not a file", source=str(path))
     suffix = path.suffix.lower()
+    if suffix not in (".xml", ".mjcf"):
+        _check_urdf_xml(path)
     captured = io.StringIO()
     try:
         with contextlib.redirect_stderr(captured):
@@ -481,6 +483,53 @@ def _build_models(
         ) from exc
     _check_inertias(model, path)
     return model, visual, collision
+
+
+def _check_urdf_xml(path: Path) -> None:
+    """Reject malformed XML and non-numeric, non-finite or negative ``<inertial>`` values.
+
+    Needed before Pinocchio parses the file: urdfdom drops an ``<inertial>``
+    it cannot read (e.g. ``mass value="nan"``) and Pinocchio then builds a
+    massless body without raising.
+    """
+    import xml.etree.ElementTree as ET
+
+    def local(tag: object) -> str:
+        return str(tag).rsplit("}", 1)[-1]
+
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise RobotLoadError(
+            f"cannot parse robot file {path}: not well-formed XML ({exc}). Fix the XML.", source=str(path)
+        ) from exc
+    if local(root.tag) != "robot":
+        raise RobotLoadError(
+            f"cannot parse robot file {path}: the root element is <{local(root.tag)}>, not <robot>; "
+            "pass a URDF file",
+            source=str(path),
+        )
+    for link in (el for el in root.iter() if local(el.tag) == "link"):
+        for inertial in (el for el in link if local(el.tag) == "inertial"):
+            for el in inertial:
+                keys = {"mass": ("value",), "inertia": ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+                for key in keys.get(local(el.tag), ()):
+                    text = el.get(key)
+                    if text is None:
+                        continue
+                    try:
+                        value = float(text)
+                    except ValueError:
+                        value = math.nan
+                    where = f"{path}: link {link.get('name')!r}: <{local(el.tag)} {key}={text!r}>"
+                    if not math.isfinite(value):
+                        raise RobotLoadError(
+                            f"{where} is not a finite number; fix its <inertial> element", source=str(path)
+                        )
+                    if local(el.tag) == "mass" and value < 0:
+                        raise RobotLoadError(
+                            f"{where} is a negative mass; fix its <inertial> element", source=str(path)
+                        )
 
 
 def _check_inertias(model: pin.Model, path: Path) -> None:
