@@ -23,7 +23,7 @@ _EXPORTS = {
     "SimplifiedBounds": "bounds",
     "Verification": "bounds",
     "estimate_bounds": "bounds",
-    "OnlineModelError": "bounds",
+    "OnlineModelError": "model_error",
     # control
     "Design": "controllers.vss",
     "Smoothing": "controllers.vss",

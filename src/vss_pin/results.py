@@ -1,0 +1,241 @@
+"""RunResult: the named time series of one closed-loop run, with metrics and atomic save/load."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .errors import ResultFileError
+from .metrics import Metrics, compute_metrics
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .controllers.base import Controller, Telemetry
+    from .robot import Robot
+    from .trajectory import Reference
+
+FORMAT_VERSION = 1
+_SERIES = ("t", "q", "v", "q_ref", "v_ref", "a_ref", "e", "tau", "s", "phi", "k_bar", "step_time")
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically (temporary file in the same folder + rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+@dataclass
+class RunResult:
+    """Named time series of a sampled-data run, one row per control instant.
+
+    Attributes:
+        t: time [s], (N,).
+        q: plant configuration, (N, nq).
+        v: plant velocity [rad/s], (N, nv).
+        q_ref: reference configuration, (N, nq).
+        v_ref: reference velocity [rad/s], (N, nv).
+        a_ref: reference acceleration [rad/s²], (N, nv).
+        e: tracking error q ⊖ q_d [rad], (N, nv).
+        tau: applied torque [N·m], (N, nv).
+        s: sliding variable [rad/s], (N, nv) (NaN for baselines).
+        phi: boundary-layer thickness Φ [rad/s], (N, nv) (NaN where none).
+        k_bar: applied switching gain k̄ [rad/s²], (N, nv) (NaN for baselines).
+        step_time: time of each controller step [s], (N,).
+        meta: robot, controller and options, JSON-serialisable.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    q_ref: np.ndarray
+    v_ref: np.ndarray
+    a_ref: np.ndarray
+    e: np.ndarray
+    tau: np.ndarray
+    s: np.ndarray
+    phi: np.ndarray
+    k_bar: np.ndarray
+    step_time: np.ndarray
+    meta: dict[str, Any] = field(default_factory=dict)
+    _metrics: Metrics | None = field(default=None, init=False, repr=False, compare=False)
+
+    # --------------------------------------------------------- construction
+    @classmethod
+    def allocate(cls, plant: Robot, controller: Controller, opts: Any, steps: int) -> RunResult:
+        """Preallocate the series of a run with ``steps`` samples (used by simulate)."""
+        nq, nv = plant.nq, plant.nv
+
+        def z(*shape):
+            return np.full(shape, np.nan)
+
+        lam = getattr(controller, "lam", None)
+        meta = {
+            "format": FORMAT_VERSION,
+            "robot": plant.name,
+            "robot_source": plant.source,
+            "joint_names": plant.joint_names,
+            "nq": nq,
+            "nv": nv,
+            "controller": controller.describe(),
+            "label": controller.label,
+            "options": opts.to_dict(),
+            "lam": None if lam is None else np.asarray(lam).tolist(),
+        }
+        return cls(
+            t=z(steps), q=z(steps, nq), v=z(steps, nv), q_ref=z(steps, nq), v_ref=z(steps, nv),
+            a_ref=z(steps, nv), e=z(steps, nv), tau=z(steps, nv), s=z(steps, nv),
+            phi=z(steps, nv), k_bar=z(steps, nv), step_time=np.zeros(steps), meta=meta,
+        )  # fmt: skip
+
+    def record(
+        self, i: int, t: float, q: np.ndarray, v: np.ndarray, ref: Reference, tau: np.ndarray, tel: Telemetry
+    ) -> None:
+        """Store sample i (used by simulate)."""
+        self.t[i] = t
+        self.q[i] = q
+        self.v[i] = v
+        self.q_ref[i] = ref.q
+        self.v_ref[i] = ref.v
+        self.a_ref[i] = ref.a
+        self.e[i] = tel.e
+        self.tau[i] = tau
+        self.s[i] = tel.s
+        self.phi[i] = tel.phi
+        self.k_bar[i] = tel.k_bar
+
+    def truncate(self, n: int) -> RunResult:
+        """The first ``n`` samples (e.g. the part before a divergence)."""
+        kw = {name: getattr(self, name)[:n].copy() for name in _SERIES}
+        return RunResult(**kw, meta=dict(self.meta, truncated=True))
+
+    # ------------------------------------------------------------- metrics
+    @property
+    def lam(self) -> np.ndarray | None:
+        """λ of the controller that made the run [1/s], or None."""
+        lam = self.meta.get("lam")
+        return None if lam is None else np.asarray(lam, dtype=float)
+
+    @property
+    def metrics(self) -> Metrics:
+        """The run's :class:`~vss_pin.metrics.Metrics` (computed once)."""
+        if self._metrics is None:
+            self._metrics = compute_metrics(
+                self.t, self.e, self.tau, self.s, self.phi, self.step_time, self.lam
+            )
+        return self._metrics
+
+    @property
+    def label(self) -> str:
+        """The controller's label."""
+        return str(self.meta.get("label", "run"))
+
+    def summary(self) -> str:
+        """A readable multi-line summary of the metrics, with the guarantee monitor."""
+        m = self.metrics
+        names = self.meta.get("joint_names", [str(i) for i in range(self.e.shape[1])])
+        w = max(8, *(len(x) for x in names))
+        rows = [
+            f"{self.label} on {self.meta.get('robot')}: {len(self.t)} samples, "
+            f"dt = {self.meta['options']['dt'] * 1e3:.3g} ms, {m.step_us:.1f} us/step",
+            f"{'joint':<{w}} {'max|e| [rad]':>13} {'bound [rad]':>12} {'rms e [rad]':>12} "
+            f"{'effort [Nm]':>12} {'TV [Nm/s]':>11} {'HF frac':>8}",
+        ]
+        for i, name in enumerate(names):
+            rows.append(
+                f"{name:<{w}} {m.max_error[i]:13.4e} {m.error_bound[i]:12.4e} {m.rms_error[i]:12.4e} "
+                f"{m.effort[i]:12.4g} {m.chattering_tv[i]:11.4g} {m.chattering_hf[i]:8.3f}"
+            )
+        if np.isfinite(m.max_s_over_phi):
+            held = "held" if m.max_s_over_phi <= 1.0 + 1e-9 else "EXCEEDED"
+            rows.append(f"guarantee monitor: max |s|/Phi = {m.max_s_over_phi:.4f} ({held}; G1)")
+        return "\n".join(rows)
+
+    # ------------------------------------------------------------- save/load
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the run to ``path`` (.npz with JSON metadata), atomically."""
+        import io
+
+        buf = io.BytesIO()
+        arrays = {name: getattr(self, name) for name in _SERIES}
+        arrays["meta_json"] = np.frombuffer(json.dumps(self.meta).encode("utf-8"), dtype=np.uint8)
+        np.savez_compressed(buf, **arrays)
+        return atomic_write_bytes(path, buf.getvalue())
+
+    @classmethod
+    def load(cls, path: str | os.PathLike, *, robot: Robot | None = None) -> RunResult:
+        """Read a run written by :meth:`save` (never unpickles anything).
+
+        Args:
+            path: the .npz file.
+            robot: when given, the run must be of this robot (same joints).
+
+        Raises:
+            ResultFileError: missing, corrupted or truncated file, missing
+                series, inconsistent shapes, or a run of another robot.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise ResultFileError(f"result file not found: {path}")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                data = {k: np.array(z[k]) for k in z.files}
+        except (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError) as exc:
+            raise ResultFileError(
+                f"cannot read result file {path}: {exc}. It is corrupted or not a vss_pin run (.npz)."
+            ) from exc
+        missing = [k for k in (*_SERIES, "meta_json") if k not in data]
+        if missing:
+            raise ResultFileError(f"{path} is not a vss_pin run: missing {missing}")
+        try:
+            meta = json.loads(data.pop("meta_json").tobytes().decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ResultFileError(f"{path}: corrupted metadata ({exc})") from exc
+        if not isinstance(meta, dict) or meta.get("format") != FORMAT_VERSION:
+            raise ResultFileError(f"{path}: unsupported result format {meta.get('format')!r}")
+        n_t = data["t"].shape[0] if data["t"].ndim == 1 else -1
+        nq, nv = meta.get("nq"), meta.get("nv")
+        for k in _SERIES:
+            arr = data[k]
+            if arr.dtype.kind != "f" or arr.shape[0] != n_t:
+                raise ResultFileError(f"{path}: series {k!r} has shape {arr.shape}, expected {n_t} rows")
+        if data["q"].shape[1:] != (nq,) or data["e"].shape[1:] != (nv,):
+            raise ResultFileError(f"{path}: series shapes do not match nq={nq}, nv={nv}")
+        if robot is not None and (
+            robot.nq != nq or robot.nv != nv or robot.joint_names != meta.get("joint_names")
+        ):
+            raise ResultFileError(
+                f"{path} is a run of robot {meta.get('robot')!r} (nq={nq}, nv={nv}), not of "
+                f"{robot.name!r} (nq={robot.nq}, nv={robot.nv}); load the matching robot"
+            )
+        return cls(**{k: data[k] for k in _SERIES}, meta=meta)
+
+    def to_html(self, path: str | os.PathLike, robot: Robot | None = None, **kwargs: Any) -> Path:
+        """Write a self-contained Meshcat replay of the run (see :mod:`vss_pin.viz.meshcat`)."""
+        from .robot import load_robot
+        from .viz.meshcat import record_html
+
+        if robot is None:
+            robot = load_robot(self.meta.get("robot_source") or self.meta["robot"])
+        return record_html(robot, self.t, self.q, q_ref=self.q_ref, path=path, **kwargs)

@@ -1,0 +1,314 @@
+"""Sampled-data closed-loop simulation (theory.md H).
+
+The controller runs every T = ``dt`` and its torque is held (zero-order hold)
+over the period. Between samples the true plant is integrated with a
+fixed-step scheme on the configuration manifold (``pin.integrate``), using the
+plant's own forward dynamics (``pin.aba``) and friction. Sensor and actuator
+effects (H2) are optional and off by default.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass
+from enum import Enum
+
+import numpy as np
+import pinocchio as pin
+
+from .controllers.base import Controller
+from .errors import DivergenceError, InputError, UnknownNameError, as_joint_vector
+from .results import RunResult
+from .robot import Robot
+from .trajectory import Trajectory
+
+#: |v| above this is taken as divergence [rad/s].
+V_DIVERGED = 1e4
+
+
+class Integrator(str, Enum):
+    """Fixed-step integrators for the plant between samples (theory.md H1)."""
+
+    RK4 = "rk4"  #: classical Runge–Kutta, 4 aba calls per substep (default).
+    SEMI_IMPLICIT = "semi_implicit"  #: symplectic Euler: v ← v + h a; q ← q ⊕ h v. 1 aba call.
+    EULER = "euler"  #: explicit Euler, 1 aba call (reference only; least accurate).
+
+    @classmethod
+    def parse(cls, value: str | Integrator) -> Integrator:
+        """Turn a string into an Integrator, listing the valid values on error."""
+        if isinstance(value, cls):
+            return value
+        try:
+            return cls(str(value).lower())
+        except ValueError:
+            raise UnknownNameError("integrator", str(value), [m.value for m in cls]) from None
+
+
+@dataclass(frozen=True)
+class SampledDataOptions:
+    """Options of a sampled-data run (theory.md H1, H2).
+
+    Attributes:
+        dt: sampling period T [s].
+        duration: simulated time [s].
+        substeps: integrator steps per sampling period.
+        integrator: the fixed-step integrator.
+        delay_steps: measurement delay, in whole samples.
+        compute_delay: apply τ one sample after it was computed.
+        encoder_counts: counts per revolution after decoding (e.g. 4000 for a
+            1000 pulse/rev encoder with ×4 decoding); None for perfect position.
+        velocity_noise: standard deviation of the velocity measurement noise
+            [rad/s] (tachometer); 0 for none.
+        torque_limit: per-joint saturation |τ_i| ≤ τ_max,i [N·m]; None for none.
+        seed: seed of the noise generator.
+    """
+
+    dt: float
+    duration: float
+    substeps: int = 4
+    integrator: Integrator = Integrator.RK4
+    delay_steps: int = 0
+    compute_delay: bool = False
+    encoder_counts: int | None = None
+    velocity_noise: float = 0.0
+    torque_limit: tuple[float, ...] | None = None
+    seed: int = 0
+
+    def to_dict(self) -> dict:
+        """A JSON-serialisable dict."""
+        d = asdict(self)
+        d["integrator"] = self.integrator.value
+        return d
+
+
+def _validate(plant: Robot, controller: Controller, trajectory: Trajectory, opts: SampledDataOptions) -> None:
+    if not plant.same_structure(controller.robot):
+        raise InputError(
+            f"plant {plant.name!r} and the controller's model {controller.robot.name!r} have "
+            "different joints; build the plant from the same robot (Uncertainty.plant)"
+        )
+    if not plant.same_structure(trajectory.robot):
+        raise InputError(
+            f"trajectory is for robot {trajectory.robot.name!r} (nq={trajectory.robot.nq}), "
+            f"not {plant.name!r} (nq={plant.nq}); build it for this robot"
+        )
+    if not math.isfinite(opts.duration) or opts.duration <= 0:
+        raise InputError(f"`duration` must be > 0 s, got {opts.duration}")
+    if abs(controller.dt - opts.dt) > 1e-12:
+        raise InputError(
+            f"the controller was built for dt = {controller.dt} s but the simulation runs at "
+            f"dt = {opts.dt} s; use the same sampling period"
+        )
+    if not isinstance(opts.substeps, int) or opts.substeps < 1:
+        raise InputError(f"`substeps` must be an integer >= 1, got {opts.substeps!r}")
+    if not isinstance(opts.delay_steps, int) or opts.delay_steps < 0:
+        raise InputError(f"`delay_steps` must be an integer >= 0 samples, got {opts.delay_steps!r}")
+    if opts.encoder_counts is not None and (
+        not isinstance(opts.encoder_counts, int) or opts.encoder_counts < 1
+    ):
+        raise InputError(f"`encoder_counts` must be a positive integer, got {opts.encoder_counts!r}")
+    if not math.isfinite(opts.velocity_noise) or opts.velocity_noise < 0:
+        raise InputError(f"`velocity_noise` must be >= 0 rad/s, got {opts.velocity_noise}")
+
+
+class _Plant:
+    """The true plant's forward dynamics with preallocated Data."""
+
+    def __init__(self, robot: Robot, integrator: Integrator, h: float) -> None:
+        self.model = robot.model
+        self.data = robot.model.createData()
+        self.damping = np.array(robot.model.damping)
+        self.h = h
+        self.step = {
+            Integrator.RK4: self._rk4,
+            Integrator.SEMI_IMPLICIT: self._semi_implicit,
+            Integrator.EULER: self._euler,
+        }[integrator]
+        self.aba_calls = {Integrator.RK4: 4, Integrator.SEMI_IMPLICIT: 1, Integrator.EULER: 1}[integrator]
+
+    def accel(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        return pin.aba(self.model, self.data, q, v, tau - self.damping * v)
+
+    def _rk4(self, q, v, tau):
+        h, m = self.h, self.model
+        a1 = self.accel(q, v, tau)
+        v2 = v + 0.5 * h * a1
+        q2 = pin.integrate(m, q, 0.5 * h * v)
+        a2 = self.accel(q2, v2, tau)
+        v3 = v + 0.5 * h * a2
+        q3 = pin.integrate(m, q, 0.5 * h * v2)
+        a3 = self.accel(q3, v3, tau)
+        v4 = v + h * a3
+        q4 = pin.integrate(m, q, h * v3)
+        a4 = self.accel(q4, v4, tau)
+        q_next = pin.integrate(m, q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
+        v_next = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        return q_next, v_next
+
+    def _semi_implicit(self, q, v, tau):
+        v_next = v + self.h * self.accel(q, v, tau)
+        return pin.integrate(self.model, q, self.h * v_next), v_next
+
+    def _euler(self, q, v, tau):
+        a = self.accel(q, v, tau)
+        return pin.integrate(self.model, q, self.h * v), v + self.h * a
+
+
+def _quantizer(robot: Robot, counts: int | None):
+    """Encoder model: each angle rounded to 2π/counts [rad] (continuous joints too)."""
+    if counts is None:
+        return None
+    res = 2.0 * math.pi / counts
+    model = robot.model
+    joints = [(model.joints[j].idx_q, model.joints[j].nq) for j in range(1, model.njoints)]
+
+    def quantize(q: np.ndarray) -> np.ndarray:
+        out = q.copy()
+        for iq, nq in joints:
+            if nq == 1:
+                out[iq] = res * np.round(q[iq] / res)
+            else:
+                theta = res * np.round(math.atan2(q[iq + 1], q[iq]) / res)
+                out[iq], out[iq + 1] = math.cos(theta), math.sin(theta)
+        return out
+
+    return quantize
+
+
+def simulate(
+    plant: Robot,
+    controller: Controller,
+    trajectory: Trajectory,
+    *,
+    dt: float | None = None,
+    duration: float | None = None,
+    substeps: int = 4,
+    integrator: Integrator | str = Integrator.RK4,
+    delay_steps: int = 0,
+    compute_delay: bool = False,
+    encoder_counts: int | None = None,
+    velocity_noise: float = 0.0,
+    torque_limit: float | np.ndarray | str | None = None,
+    seed: int = 0,
+    q0: np.ndarray | None = None,
+    v0: np.ndarray | None = None,
+) -> RunResult:
+    """Simulate ``controller`` driving the true ``plant`` along ``trajectory`` (theory.md H).
+
+    Args:
+        plant: the true robot (e.g. ``Uncertainty.plant(robot, payload=3.0)``).
+        controller: any :class:`~vss_pin.controllers.base.Controller`; it holds the
+            nominal model.
+        trajectory: the reference, sampled at every control instant.
+        dt: sampling period T [s] (default: the controller's).
+        duration: simulated time [s] (default: the trajectory's duration).
+        substeps: integrator steps per period.
+        integrator: ``"rk4"`` (default), ``"semi_implicit"`` or ``"euler"``.
+        delay_steps: measurement delay in samples (H2).
+        compute_delay: apply each torque one sample late (H2).
+        encoder_counts: position quantization, counts per revolution (H2).
+        velocity_noise: tachometer noise standard deviation [rad/s] (H2).
+        torque_limit: saturation [N·m]: a scalar, a per-joint vector, or
+            ``"urdf"`` for the URDF's effort limits.
+        seed: seed of the measurement noise.
+        q0: initial configuration (default: the reference at t = 0).
+        v0: initial velocity (default: the reference at t = 0).
+
+    Returns:
+        A :class:`~vss_pin.results.RunResult` sampled at every control instant.
+
+    Raises:
+        DivergenceError: the state became non-finite or |v| > 1e4 rad/s; it
+            carries the time, the joint, the last good state and the partial result.
+        InputError: inconsistent robots, dt, or options.
+    """
+    dt = controller.dt if dt is None else dt
+    if not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
+        raise InputError(f"`dt` must be a finite number > 0 s, got {dt!r}")
+    duration = trajectory.duration if duration is None else duration
+    n = plant.nv
+    if isinstance(torque_limit, str):
+        if torque_limit != "urdf":
+            raise InputError(f"`torque_limit` must be a number, a vector or 'urdf', got {torque_limit!r}")
+        tau_max = plant.effort_limit
+    elif torque_limit is None:
+        tau_max = None
+    else:
+        tau_max = as_joint_vector(torque_limit, n, "torque_limit", unit="N m")
+        if np.any(tau_max <= 0):
+            raise InputError(f"`torque_limit` must be > 0 N m, got {tau_max}")
+    opts = SampledDataOptions(
+        dt=float(dt),
+        duration=float(duration),
+        substeps=substeps,
+        integrator=Integrator.parse(integrator),
+        delay_steps=delay_steps,
+        compute_delay=bool(compute_delay),
+        encoder_counts=encoder_counts,
+        velocity_noise=float(velocity_noise),
+        torque_limit=None if tau_max is None else tuple(float(x) for x in tau_max),
+        seed=int(seed),
+    )
+    _validate(plant, controller, trajectory, opts)
+
+    steps = round(opts.duration / opts.dt) + 1
+    ref0 = trajectory.sample(0.0)
+    q = np.array(ref0.q if q0 is None else q0, dtype=float)
+    v = np.array(ref0.v if v0 is None else v0, dtype=float)
+    if q.shape != (plant.nq,) or v.shape != (n,):
+        raise InputError(f"q0 must have shape ({plant.nq},) and v0 ({n},)")
+    sim = _Plant(plant, opts.integrator, opts.dt / opts.substeps)
+    quantize = _quantizer(plant, opts.encoder_counts)
+    rng = np.random.default_rng(opts.seed)
+    history_q = [q.copy()] * (opts.delay_steps + 1)
+    history_v = [v.copy()] * (opts.delay_steps + 1)
+    tau_hold = np.zeros(n)
+    if opts.compute_delay:  # the first period holds the static torque that balances gravity
+        tau_hold = controller.robot.gravity(q)
+
+    rec = RunResult.allocate(plant, controller, opts, steps)
+    tel = controller.telemetry
+    controller.reset(q, v, 0.0)
+    perf = time.perf_counter
+    for i in range(steps):
+        t = i * opts.dt
+        ref = trajectory.sample(t)
+        # measurement (H2): delay, quantization, noise
+        history_q.append(q.copy())
+        history_v.append(v.copy())
+        qm = history_q.pop(0)
+        vm = history_v.pop(0)
+        if quantize is not None:
+            qm = quantize(qm)
+        if opts.velocity_noise > 0:
+            vm = vm + rng.normal(0.0, opts.velocity_noise, size=n)
+        t0 = perf()
+        tau_cmd = controller.compute(t, qm, vm, ref)
+        rec.step_time[i] = perf() - t0
+        tau_new = tau_cmd if tau_max is None else np.clip(tau_cmd, -tau_max, tau_max)
+        if opts.compute_delay:
+            tau_applied, tau_hold = tau_hold, tau_new.copy()
+        else:
+            tau_applied = tau_new
+        rec.record(i, t, q, v, ref, tau_applied, tel)
+        if i == steps - 1:
+            break
+        q_prev, v_prev = q, v
+        for _ in range(opts.substeps):
+            q, v = sim.step(q, v, tau_applied)
+        bad = ~np.isfinite(v) | (np.abs(v) > V_DIVERGED)
+        if np.any(bad) or not np.all(np.isfinite(q)):
+            j = int(np.flatnonzero(bad)[0]) if np.any(bad) else 0
+            partial = rec.truncate(i + 1)
+            raise DivergenceError(
+                f"simulation diverged at t = {t + opts.dt:.4g} s on joint {j} "
+                f"({plant.joint_names[j]!r}): |v| = {abs(v[j]):.3g} rad/s. Last good state at "
+                f"t = {t:.4g} s is kept in .last_good and .partial. Check the gains (eta, lam), "
+                "the sampling period, and the plant.",
+                t=t + opts.dt,
+                joint=j,
+                last_good={"t": t, "q": q_prev.copy(), "v": v_prev.copy()},
+                partial=partial,
+            )
+    return rec
