@@ -57,7 +57,6 @@ class ComputedTorque(Controller):
         return cls(nominal_robot, lam**2, 2 * lam, dt=dt)
 
     def describe(self) -> dict:
-
         """A JSON-serialisable description of the controller."""
         return {"controller": "ComputedTorque", "dt": self.dt, "kp": self.kp.tolist(), "kd": self.kd.tolist()}
 
@@ -117,7 +116,6 @@ class PDGravity(Controller):
         return cls(nominal_robot, lam**2 * m, 2 * lam * m, dt=dt)
 
     def describe(self) -> dict:
-
         """A JSON-serialisable description of the controller."""
         return {"controller": "PDGravity", "dt": self.dt, "kp": self.kp.tolist(), "kd": self.kd.tolist()}
 

@@ -157,7 +157,6 @@ class VSSController(Controller):
         return f"{self.design.value}/{self.smoothing.value}"
 
     def describe(self) -> dict:
-
         """A JSON-serialisable description of the controller."""
         return {
             "controller": "VSSController",
