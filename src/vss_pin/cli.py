@@ -12,6 +12,8 @@ import sys
 import warnings
 from collections.abc import Sequence
 
+import numpy as np
+
 from .errors import ConfigError, VSSError
 
 
@@ -95,6 +97,54 @@ def _cmd_bounds(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .bounds import estimate_bounds
+    from .controllers.vss import VSSController
+    from .simulate import simulate
+    from .trajectory import CartesianLine
+
+    robot = _load(args)
+    unc = _uncertainty(args)
+    traj = CartesianLine.default_for(robot, length=args.length, duration=args.duration)
+    ref = traj.sample_many(np.linspace(0.0, traj.duration, 200))
+    v_max = 1.5 * np.abs(ref.v).max(axis=0) + 0.1
+    u_max = 2.0 * np.abs(ref.a).max(axis=0) + args.eta + 1.0
+    bounds = estimate_bounds(robot, unc, v_max=v_max, u_max=u_max, seed=args.seed)
+    nominal = unc.nominal(robot)
+    controller = VSSController(
+        nominal, bounds, design=args.design, smoothing=args.smoothing, lam=args.lam,
+        eta=args.eta, dt=args.dt, delta=args.delta, phi=args.phi,
+    )  # fmt: skip
+    payload = unc.payload_nominal if args.payload_true is None else args.payload_true
+    plant = unc.plant(robot, payload=payload, link_scale=args.link_scale)
+    result = simulate(
+        plant, controller, traj, dt=args.dt, duration=traj.duration + args.settle,
+        encoder_counts=args.encoder_counts, velocity_noise=args.velocity_noise,
+        delay_steps=args.delay_steps, seed=args.seed,
+    )  # fmt: skip
+    print(result.summary())
+    if args.out:
+        print(f"wrote {result.save(args.out)}")
+    if args.html:
+        print(f"wrote {result.to_html(args.html, robot=robot)}")
+    if args.view:
+        from .viz.meshcat import serve
+
+        serve(robot, result.t, result.q, q_ref=result.q_ref, speed=args.speed)
+    return 0
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from .results import RunResult
+    from .robot import load_robot
+    from .viz.meshcat import serve
+
+    result = RunResult.load(args.run)
+    robot = load_robot(result.meta.get("robot_source") or result.meta["robot"])
+    serve(robot, result.t, result.q, q_ref=result.q_ref, speed=args.speed, port=args.port)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``vss-pin``."""
     parser = argparse.ArgumentParser(
@@ -114,6 +164,37 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--verify", type=int, default=200, help="fresh configurations to verify on (0: skip)")
     p.set_defaults(func=_cmd_bounds)
+
+    p = sub.add_parser("simulate", help="simulate one VSS run along a Cartesian line")
+    _add_robot_args(p, positional=False)
+    _add_uncertainty_args(p)
+    p.add_argument("--design", default="full", help="full, decoupled or simplified")
+    p.add_argument("--smoothing", default="balance", help="sign, sat, balance or conti")
+    p.add_argument("--dt", type=float, default=1e-3, help="sampling period [s]")
+    p.add_argument("--lam", type=float, default=40.0, help="lambda [1/s]")
+    p.add_argument("--eta", type=float, default=40.0, help="eta [rad/s^2]")
+    p.add_argument("--delta", type=float, default=0.1, help="delta of conti [rad/s]")
+    p.add_argument("--phi", type=float, default=0.1, help="fixed Phi of sat [rad/s]")
+    p.add_argument("--payload-true", type=float, default=None, help="the plant's payload [kg]")
+    p.add_argument("--link-scale", type=float, default=1.0, help="the plant's link inertia scale")
+    p.add_argument("--length", type=float, default=0.3, help="length of the Cartesian line [m]")
+    p.add_argument("--duration", type=float, default=2.0, help="duration of the line [s]")
+    p.add_argument("--settle", type=float, default=0.5, help="time simulated after the line [s]")
+    p.add_argument("--encoder-counts", type=int, default=None, help="counts per revolution")
+    p.add_argument("--velocity-noise", type=float, default=0.0, help="tachometer noise [rad/s]")
+    p.add_argument("--delay-steps", type=int, default=0, help="measurement delay [samples]")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default=None, help="write the run to this .npz file")
+    p.add_argument("--html", default=None, help="write a self-contained Meshcat replay")
+    p.add_argument("--view", action="store_true", help="replay the run in a live Meshcat viewer")
+    p.add_argument("--speed", type=float, default=1.0, help="replay speed factor")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("view", help="replay a saved run in a live Meshcat viewer on 127.0.0.1")
+    p.add_argument("run", help="a .npz file written by `vss-pin simulate --out`")
+    p.add_argument("--speed", type=float, default=1.0, help="replay speed factor")
+    p.add_argument("--port", type=int, default=None, help="port (default: a free one)")
+    p.set_defaults(func=_cmd_view)
     return parser
 
 
