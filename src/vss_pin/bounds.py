@@ -274,7 +274,7 @@ class _PlantSet:
 
     def mass_matrices(self, q: np.ndarray) -> np.ndarray:
         out = np.empty((len(self.plants), self.n, self.n))
-        for k, (p, d) in enumerate(zip(self.plants, self.datas)):
+        for k, (p, d) in enumerate(zip(self.plants, self.datas, strict=True)):
             pin.crba(p.model, d, q)
             out[k] = d.M
         iu = self._iu
@@ -282,12 +282,13 @@ class _PlantSet:
         return out
 
     def nonlinear(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return np.array([p.nonlinear_torques(q, v, d) for p, d in zip(self.plants, self.datas)])
+        return np.array([p.nonlinear_torques(q, v, d) for p, d in zip(self.plants, self.datas, strict=True)])
 
 
 def _velocity_samples(rng: np.random.Generator, v_max: np.ndarray, count: int) -> np.ndarray:
-    """Velocities for one configuration: box vertices (the worst case of the
-    quadratic Coriolis terms) and, last, one uniform interior point.
+    """Velocities for one configuration: box vertices, then one interior point.
+
+    The vertices are the worst case of the quadratic Coriolis terms.
     """
     n = v_max.size
     out = np.empty((count, n))
