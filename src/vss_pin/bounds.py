@@ -39,6 +39,13 @@ DEFAULT_V_MAX = 1.0
 DEFAULT_U_MAX = 5.0
 
 
+def _read_only(value: np.ndarray) -> np.ndarray:
+    """A read-only float copy, so that a frozen result cannot be changed through its arrays."""
+    arr = np.array(value, dtype=float)
+    arr.setflags(write=False)
+    return arr
+
+
 @dataclass(frozen=True)
 class SimplifiedBounds:
     """Bounds of the simplified design (theory.md F3; paper eqs. P19, P22).
@@ -59,6 +66,10 @@ class SimplifiedBounds:
     b_max: np.ndarray
     d: np.ndarray
     u_max: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("m_hat", "beta", "b_min", "b_max", "d", "u_max"):
+            object.__setattr__(self, name, _read_only(getattr(self, name)))
 
 
 @dataclass(frozen=True)
@@ -86,6 +97,9 @@ class BoundsInfo:
     v_max: np.ndarray
     workspace: str
     elapsed_s: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "v_max", _read_only(self.v_max))
 
 
 @dataclass(frozen=True)

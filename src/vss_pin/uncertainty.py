@@ -256,6 +256,8 @@ class Uncertainty:
             return out
         for end in link_ends:  # uniform link scales first
             out += [PlantParams((end,) * k, p, a, f) for p, a, f in others]
+        if len(out) >= limit:  # fewer slots than uniform-link vertices: keep the first ones
+            return out[:limit]
         rng = np.random.default_rng(20240601)
         seen = {o for o in out}
         while len(out) < limit:
@@ -315,7 +317,8 @@ class ParameterBox:
         links = np.array([model.inertias[j].toDynamicParameters() for j in range(1, k + 1)])
         pay = np.zeros(10 * k)
         parent, inertia = unc.payload_inertia(robot, 1.0)
-        pay[10 * (parent - 1) : 10 * parent] = inertia.toDynamicParameters()
+        if parent > 0:  # a payload on the fixed base (joint 0) does not enter the dynamics
+            pay[10 * (parent - 1) : 10 * parent] = inertia.toDynamicParameters()
         lo, hi = unc.payload
         return cls(
             links,
