@@ -261,8 +261,9 @@ def simulate(
     sim = _Plant(plant, opts.integrator, opts.dt / opts.substeps)
     quantize = _quantizer(plant, opts.encoder_counts)
     rng = np.random.default_rng(opts.seed)
-    history_q = [q.copy()] * (opts.delay_steps + 1)
-    history_v = [v.copy()] * (opts.delay_steps + 1)
+    # delay_steps old samples queued: append the current one, pop the oldest (0: no delay)
+    history_q = [q.copy()] * opts.delay_steps
+    history_v = [v.copy()] * opts.delay_steps
     tau_hold = np.zeros(n)
     if opts.compute_delay:  # the first period holds the static torque that balances gravity
         tau_hold = controller.robot.gravity(q)
@@ -292,6 +293,7 @@ def simulate(
         else:
             tau_applied = tau_new
         rec.record(i, t, q, v, ref, tau_applied, tel)
+        rec.e[i] = pin.difference(plant.model, ref.q, q)  # true error; tel.e is the measured one
         if i == steps - 1:
             break
         q_prev, v_prev = q, v
