@@ -21,13 +21,14 @@ from enum import Enum
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.lapack import dgesv as _dgesv
 
 from ..bounds import Bounds
 from ..errors import DiscreteStabilityWarning, InputError, UnknownNameError, as_joint_vector
 from ..gains import desired_gains
 from ..model_error import OnlineModelError
 from ..robot import Robot
-from ..sliding import Smoothing, balance_step, initial_integral
+from ..sliding import Smoothing, initial_integral
 from ..trajectory import Reference
 from .base import Controller, Telemetry, check_dt
 
@@ -139,12 +140,21 @@ class VSSController(Controller):
         self._model = model
         self._data = model.createData()
         self._damping = np.array(model.damping)
-        self._iu = np.triu_indices(n, 1)
         self.telemetry = Telemetry(n)
         if self.design is Design.FULL:
             self.telemetry.C = np.zeros((n, n))
         self._z = np.zeros(n)
         self._e_prev = np.zeros(n)
+        self._u = np.zeros(n)
+        self._star = np.zeros(n)
+        self._I_minus_C = np.zeros((n, n), order="F")
+        self._half_dt = 0.5 * self.dt
+        self._beta_F_eta = self.beta * (self._F + self.eta)
+        self._beta_over_lam = self.beta / self.lam
+        self._decay_up = np.exp(-self.lam * self.dt)  # D6, Φ ≤ Φ*
+        self._decay_down = np.exp(-self.lam * self.dt / self.beta**2)  # D6, Φ > Φ*
+        self._shape_q = (nominal_robot.nq,)
+        self._shape_v = (n,)
         self._phi = np.array(self.phi_fixed)
         self._started = False
         self._warned = False
@@ -202,43 +212,50 @@ class VSSController(Controller):
         self._started = True
 
     def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: Reference) -> np.ndarray:
-        """One control step (theory.md B–F); returns τ [N·m] to hold for dt."""
-        self._check_state(q, v, ref)
+        """One control step (theory.md B–F); returns τ [N·m] to hold for dt.
+
+        The torque of B4, M̂(q)u + ĥ(q, v), is one ``pin.rnea(q, v, u)`` call
+        (armature included) plus F̂_v v: the gains need no M̂, only the bounds.
+        """
+        if q.shape != self._shape_q or v.shape != self._shape_v or ref.q.shape != self._shape_q:
+            self._check_state(q, v, ref)
         tel = self.telemetry
         if not self._started:
+            self._check_state(q, v, ref)
             self._start(q, v, ref)
             e = self._e_prev
         else:
             e = pin.difference(self._model, ref.q, q)
-            self._z += (0.5 * self.dt) * (e + self._e_prev)  # trapezoidal ∫e dt
+            self._z += self._half_dt * (e + self._e_prev)  # trapezoidal ∫e dt (B2)
             self._e_prev[:] = e
-        lam, lam2 = self.lam, self._lam2
-        e_dot = np.subtract(v, ref.v, out=tel.e_dot)
         tel.e[:] = e
-        # B2, B3
+        e_dot = np.subtract(v, ref.v, out=tel.e_dot)
+        # B2: s = ė + 2λe + λ²z;  B3: û = a_d − 2λė − λ²e
         s = tel.s
-        np.multiply(lam2, self._z, out=s)
+        np.multiply(self._lam2, self._z, out=s)
         s += self._two_lam * e
         s += e_dot
         u_hat = tel.u_hat
-        np.multiply(-lam2, e, out=u_hat)
-        u_hat -= self._two_lam * e_dot
-        u_hat += ref.a
+        np.multiply(self._lam2, e, out=u_hat)
+        u_hat += self._two_lam * e_dot
+        np.subtract(ref.a, u_hat, out=u_hat)
 
-        # dynamics of the nominal model
-        if self.design is Design.SIMPLIFIED:
-            bias = pin.computeGeneralizedGravity(self._model, self._data, q) + self._damping * v
-            F = self._F
+        design = self.design
+        if self.online_F is None:
+            base = self._beta_F_eta  # β(F + η), constant
         else:
-            pin.crba(self._model, self._data, q)
-            M = self._data.M
-            M.T[self._iu] = M[self._iu]
-            bias = pin.nonLinearEffects(self._model, self._data, q, v) + self._damping * v
-            F = self._F if self.online_F is None else self.online_F(q, v, bias)
+            h_hat = pin.nonLinearEffects(self._model, self._data, q, v) + self._damping * v
+            base = self.beta * (self.online_F(q, v, h_hat) + self.eta)
 
-        # D3, E
+        # D3: k^d at the desired state (û = a_d, σ = 0)
         k_d = tel.k_d
-        k_d[:] = self._desired_gain(ref, F)
+        abs_a = np.abs(ref.a)
+        np.multiply(self._beta_m1, abs_a, out=k_d)
+        k_d += base
+        if design is Design.FULL:
+            k_d += self._bD @ abs_a
+
+        # E: σ
         phi = self._phi
         sigma = tel.sigma
         law = self.smoothing
@@ -250,27 +267,31 @@ class VSSController(Controller):
             np.divide(s, sigma, out=sigma)
         else:
             np.divide(s, phi, out=sigma)
-            np.clip(sigma, -1.0, 1.0, out=sigma)
+            np.minimum(sigma, 1.0, out=sigma)
+            np.maximum(sigma, -1.0, out=sigma)
 
-        # D1, D2 / F2 / F3
+        # D1, D2 (FULL) / F2 (DECOUPLED) / F3 (SIMPLIFIED)
         k = tel.k
-        base = self._beta_m1 * np.abs(u_hat) + self.beta * (F + self.eta)
-        if self.design is Design.FULL:
-            if law is Smoothing.BALANCE:
+        abs_u = np.abs(u_hat)
+        np.multiply(self._beta_m1, abs_u, out=k)
+        k += base
+        balance = law is Smoothing.BALANCE
+        if design is Design.FULL:
+            if balance:
                 c = self._lam_over_beta * phi - k_d
                 w = np.abs(u_hat - c * sigma)
             else:
-                w = np.abs(u_hat)
-            k_prime = base + self._bD @ w
+                w = abs_u
+            k += self._bD @ w  # k'
             C = tel.C
             np.multiply(self._bD, np.abs(sigma), out=C)
-            k[:] = np.linalg.solve(self._eye - C, k_prime)
-        else:
-            k[:] = base
+            np.subtract(self._eye, C, out=self._I_minus_C)
+            _, _, sol, _info = _dgesv(self._I_minus_C, k, overwrite_a=1, overwrite_b=1)
+            k[:] = sol
 
-        # D5
+        # D5: k̄
         k_bar = tel.k_bar
-        if law is Smoothing.BALANCE:
+        if balance:
             np.multiply(self._lam_over_beta, phi, out=k_bar)
             k_bar += k
             k_bar -= k_d
@@ -279,20 +300,32 @@ class VSSController(Controller):
             k_bar[:] = k
 
         # B4 / F3
-        u = u_hat - k_bar * sigma
-        u *= self._gain_scale
+        u = np.multiply(k_bar, sigma, out=self._u)
+        np.subtract(u_hat, u, out=u)
         tau = tel.tau
-        if self.design is Design.SIMPLIFIED:
-            np.add(u, bias, out=tau)
+        if design is Design.SIMPLIFIED:
+            u *= self._gain_scale  # m̂_i u_i
+            g = pin.computeGeneralizedGravity(self._model, self._data, q)
+            np.add(u, g, out=tau)
         else:
-            np.add(M @ u, bias, out=tau)
+            u *= self._gain_scale  # G_i (û_i − k̄_i σ_i)
+            tau[:] = pin.rnea(self._model, self._data, q, v, u)
+        tau += self._damping * v
 
-        tel.phi[:] = phi if law in (Smoothing.BALANCE, Smoothing.SAT) else np.nan
         tel.t = t
-        if law is Smoothing.BALANCE:
+        if balance:
+            tel.phi[:] = phi
             if not self._warned:
                 self._check_discrete_condition(k_bar, phi)
-            balance_step(phi, k_d, lam, self.beta, self.dt, self.phi_min, out=phi)
+            # D6: exact update with k^d held; decay e^{-λT} below Φ*, e^{-λT/β²} above
+            star = np.multiply(self._beta_over_lam, k_d, out=self._star)
+            decay = np.where(phi <= star, self._decay_up, self._decay_down)
+            phi -= star
+            phi *= decay
+            phi += star
+            np.maximum(phi, self.phi_min, out=phi)
+        elif law is Smoothing.SAT:
+            tel.phi[:] = phi
         return tau
 
     # ------------------------------------------------------------ internals
