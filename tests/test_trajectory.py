@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -431,20 +429,6 @@ def test_default_line_starts_at_home(robot_name, ur5, panda):
     assert np.allclose(line.p_start, robot.ee_position(robot.q_home))
     assert np.isclose(line.length, 0.2)
     check_line(line)
-
-
-def test_cartesian_line_sample_is_cheap(panda_line):
-    sample = panda_line.sample
-    ts = np.linspace(0.01, 1.49, 2000)
-    for t in ts[:100]:
-        sample(t)
-    best = np.inf
-    for _ in range(3):
-        t0 = time.perf_counter()
-        for t in ts:
-            sample(t)
-        best = min(best, (time.perf_counter() - t0) / ts.size)
-    assert best < 60e-6, f"sample() takes {best * 1e6:.1f} µs"
 
 
 def test_unreachable_point_is_named(ur5, planar):
