@@ -61,7 +61,9 @@ def bench_robot(robot, unc, states_n: int, repeats: int, **bounds_kw) -> dict:
     nominal = unc.nominal(robot)
     states = recorded_states(robot, nominal, b, states_n)
     model, data = nominal.model, nominal.model.createData()
-    floor_dyn = time_calls(lambda q, v, r: (pin.crba(model, data, q), pin.nonLinearEffects(model, data, q, v)), states, repeats)
+    floor_dyn = time_calls(
+        lambda q, v, r: (pin.crba(model, data, q), pin.nonLinearEffects(model, data, q, v)), states, repeats
+    )
     floor_g = time_calls(lambda q, v, r: pin.computeGeneralizedGravity(model, data, q), states, repeats)
     out = {"n": robot.nv, "rho": b.rho, "floor_dyn": floor_dyn, "floor_g": floor_g}
     for design in DESIGNS:
@@ -84,7 +86,9 @@ def main() -> None:
     sizes = (2, 7, 10, 20) if args.quick else (2, 7, 10, 20, 30, 50, 100)
     states_n, repeats = (50, 3) if args.quick else (200, 5)
     unc = Uncertainty(inertia=0.05, payload=(0.0, 0.2), payload_nominal=0.1)
-    print(f"vss_pin {vss_pin.__version__}, pinocchio {pin.__version__}; balance smoothing, medians of {repeats}")
+    print(
+        f"vss_pin {vss_pin.__version__}, pinocchio {pin.__version__}; balance smoothing, medians of {repeats}"
+    )
     print(f"{'n':>4} {'rho':>6} {'floor dyn':>10} {'floor g':>8} " + " ".join(f"{d:>11}" for d in DESIGNS))
     rows = []
     for n in sizes:
@@ -112,7 +116,9 @@ def main() -> None:
     nominal = theta.nominal(robot)
     states = recorded_states(robot, nominal, b, states_n)
     model, data = nominal.model, nominal.model.createData()
-    dyn = time_calls(lambda q, v, r: (pin.crba(model, data, q), pin.nonLinearEffects(model, data, q, v)), states, repeats)
+    dyn = time_calls(
+        lambda q, v, r: (pin.crba(model, data, q), pin.nonLinearEffects(model, data, q, v)), states, repeats
+    )
     base = VSSController(nominal, b, design="full", lam=20, eta=20, dt=2e-3)
     base.reset(*states[0][:2], 0.0, states[0][2])
     full = time_calls(lambda q, v, r: base.compute(0.0, q, v, r), states, repeats)
