@@ -13,7 +13,7 @@ def test_readme_python_example_runs_and_tracks(tmp_path, monkeypatch, capsys):
     assert blocks, "README.md has no python example"
     monkeypatch.chdir(tmp_path)
     scope: dict = {}
-    exec(compile(blocks[0], "README.md", "exec"), scope)  # noqa: S102 - our own README
+    exec(compile(blocks[0], "README.md", "exec"), scope)  # our own README
     run = scope["run"]
     m = run.metrics
     # the worst-vertex plant is tracked inside the guaranteed layer (G1, G2)
