@@ -21,7 +21,6 @@ from enum import Enum
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg.lapack import dgesv as _dgesv
 
 from ..bounds import Bounds
 from ..errors import DiscreteStabilityWarning, InputError, UnknownNameError, as_joint_vector
@@ -30,6 +29,8 @@ from ..model_error import OnlineModelError
 from ..robot import Robot
 from ..sliding import Smoothing, initial_integral
 from ..trajectory import Reference
+from . import _kernel as K
+from ._kernel import step as _kernel_step
 from .base import Controller, Telemetry, check_dt
 
 __all__ = ["Design", "Smoothing", "VSSController"]
@@ -129,34 +130,57 @@ class VSSController(Controller):
             self._gain_scale = np.array(bounds.G)  # u_i = G_i (û_i − k̄_i σ_i)
             self._F = np.array(bounds.F)
         self._D = np.array(bounds.D)
-        self._bD = self.beta[:, None] * self._D  # β_i D_ij, for C = βD|σ|
-        self._eye = np.eye(n)
-        self._lam2 = self.lam**2
-        self._two_lam = 2.0 * self.lam
-        self._lam_over_beta = self.lam / self.beta
-        self._beta_m1 = self.beta - 1.0
+        self._bD = np.ascontiguousarray(self.beta[:, None] * self._D)  # β_i D_ij, C = βD|σ|
 
         model = nominal_robot.model
         self._model = model
         self._data = model.createData()
         self._damping = np.array(model.damping)
-        self.telemetry = Telemetry(n)
-        if self.design is Design.FULL:
-            self.telemetry.C = np.zeros((n, n))
-        self._z = np.zeros(n)
-        self._e_prev = np.zeros(n)
-        self._u = np.zeros(n)
-        self._star = np.zeros(n)
-        self._I_minus_C = np.zeros((n, n), order="F")
-        self._half_dt = 0.5 * self.dt
-        self._beta_F_eta = self.beta * (self._F + self.eta)
-        self._beta_over_lam = self.beta / self.lam
-        self._decay_up = np.exp(-self.lam * self.dt)  # D6, Φ ≤ Φ*
-        self._decay_down = np.exp(-self.lam * self.dt / self.beta**2)  # D6, Φ > Φ*
         self._shape_q = (nominal_robot.nq,)
         self._shape_v = (n,)
-        self._phi = np.array(self.phi_fixed)
-        self._started = False
+        self._design_code = {
+            Design.FULL: K.FULL,
+            Design.DECOUPLED: K.DECOUPLED,
+            Design.SIMPLIFIED: K.SIMPLIFIED,
+        }[self.design]
+        self._law_code = {
+            Smoothing.SIGN: K.SIGN,
+            Smoothing.SAT: K.SAT,
+            Smoothing.BALANCE: K.BALANCE,
+            Smoothing.CONTI: K.CONTI,
+        }[self.smoothing]
+        # constants of the compiled step (rows of P, see _kernel.py)
+        P = np.zeros((K.N_P, n))
+        P[K.P_LAM] = self.lam
+        P[K.P_LAM2] = self.lam**2
+        P[K.P_TWO_LAM] = 2.0 * self.lam
+        P[K.P_BETA] = self.beta
+        P[K.P_BETA_M1] = self.beta - 1.0
+        P[K.P_LAM_OVER_BETA] = self.lam / self.beta
+        P[K.P_BASE] = self.beta * (self._F + self.eta)  # β(F + η) or β(d + η)
+        P[K.P_DELTA] = self.delta
+        P[K.P_GAIN] = self._gain_scale
+        P[K.P_DECAY_UP] = np.exp(-self.lam * self.dt)  # D6, Φ ≤ Φ*
+        P[K.P_DECAY_DOWN] = np.exp(-self.lam * self.dt / self.beta**2)  # D6, Φ > Φ*
+        P[K.P_BETA_OVER_LAM] = self.beta / self.lam
+        P[K.P_PHI_MIN] = self.phi_min
+        P[K.P_DAMPING] = self._damping
+        self._P = P
+        # state and outputs; the telemetry arrays are views of its rows
+        self._S = np.zeros((K.N_S, n))
+        S = self._S
+        tel = Telemetry(n)
+        tel.e, tel.e_dot, tel.s, tel.u_hat = S[K.S_E], S[K.S_EDOT], S[K.S_S], S[K.S_UHAT]
+        tel.k_d, tel.sigma, tel.k, tel.k_bar = S[K.S_KD], S[K.S_SIGMA], S[K.S_K], S[K.S_KBAR]
+        if self.smoothing in (Smoothing.BALANCE, Smoothing.SAT):
+            tel.phi = S[K.S_PHI_OUT]
+        self.telemetry = tel
+        self._C = np.zeros((n, n))
+        self._W = np.zeros((n, n))
+        if self.design is Design.FULL:
+            tel.C = self._C
+        self._initialised = False
+        self._first = True
         self._warned = False
         self._check_discrete_condition_static()
 
@@ -190,10 +214,11 @@ class VSSController(Controller):
         on the first :meth:`compute` from its state and reference, so that
         s(0) = 0 and Φ(0) = β k^d(0) / λ.
         """
-        self._started = False
+        self._initialised = False
+        self._first = True
         self._warned = False
-        self._phi[:] = self.phi_fixed
-        self._z[:] = 0.0
+        self._S[:] = 0.0
+        self._S[K.S_PHI] = self.phi_fixed
         self.telemetry.t = float(t0)
         if ref is not None:
             q0 = np.asarray(q0, dtype=float)
@@ -202,130 +227,52 @@ class VSSController(Controller):
             self._start(q0, v0, ref)
 
     def _start(self, q: np.ndarray, v: np.ndarray, ref: Reference) -> None:
+        S = self._S
         e = pin.difference(self._model, ref.q, q)
         e_dot = v - ref.v
-        self._z[:] = initial_integral(e, e_dot, self.lam)
-        self._e_prev[:] = e
+        S[K.S_Z] = initial_integral(e, e_dot, self.lam)
+        S[K.S_EPREV] = e
         if self.smoothing is Smoothing.BALANCE:
-            k_d = self._desired_gain(ref, self._F_at(ref.q, ref.v))
-            self._phi[:] = np.maximum(self.beta * k_d / self.lam, self.phi_min)
-        self._started = True
+            k_d = self._desired_gain(ref, self._F_at(q, v))
+            S[K.S_PHI] = np.maximum(self.beta * k_d / self.lam, self.phi_min)
+        self._initialised = True
 
     def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: Reference) -> np.ndarray:
         """One control step (theory.md B–F); returns τ [N·m] to hold for dt.
 
-        The torque of B4, M̂(q)u + ĥ(q, v), is one ``pin.rnea(q, v, u)`` call
-        (armature included) plus F̂_v v: the gains need no M̂, only the bounds.
+        The per-joint arithmetic runs in one compiled call
+        (:func:`vss_pin.controllers._kernel.step`). The torque of B4,
+        M̂(q)u + ĥ(q, v), is one ``pin.rnea(q, v, u)`` (armature included) plus
+        F̂_v v: the gains need no M̂, only the bounds.
         """
         if q.shape != self._shape_q or v.shape != self._shape_v or ref.q.shape != self._shape_q:
             self._check_state(q, v, ref)
-        tel = self.telemetry
-        if not self._started:
+        S = self._S
+        first = self._first
+        if not self._initialised:
             self._check_state(q, v, ref)
             self._start(q, v, ref)
-            e = self._e_prev
-        else:
-            e = pin.difference(self._model, ref.q, q)
-            self._z += self._half_dt * (e + self._e_prev)  # trapezoidal ∫e dt (B2)
-            self._e_prev[:] = e
-        tel.e[:] = e
-        e_dot = np.subtract(v, ref.v, out=tel.e_dot)
-        # B2: s = ė + 2λe + λ²z;  B3: û = a_d − 2λė − λ²e
-        s = tel.s
-        np.multiply(self._lam2, self._z, out=s)
-        s += self._two_lam * e
-        s += e_dot
-        u_hat = tel.u_hat
-        np.multiply(self._lam2, e, out=u_hat)
-        u_hat += self._two_lam * e_dot
-        np.subtract(ref.a, u_hat, out=u_hat)
-
-        design = self.design
-        if self.online_F is None:
-            base = self._beta_F_eta  # β(F + η), constant
-        else:
+        P = self._P
+        if self.online_F is not None:
             h_hat = pin.nonLinearEffects(self._model, self._data, q, v) + self._damping * v
-            base = self.beta * (self.online_F(q, v, h_hat) + self.eta)
-
-        # D3: k^d at the desired state (û = a_d, σ = 0)
-        k_d = tel.k_d
-        abs_a = np.abs(ref.a)
-        np.multiply(self._beta_m1, abs_a, out=k_d)
-        k_d += base
-        if design is Design.FULL:
-            k_d += self._bD @ abs_a
-
-        # E: σ
-        phi = self._phi
-        sigma = tel.sigma
-        law = self.smoothing
-        if law is Smoothing.SIGN:
-            np.sign(s, out=sigma)
-        elif law is Smoothing.CONTI:
-            np.abs(s, out=sigma)
-            sigma += self.delta
-            np.divide(s, sigma, out=sigma)
+            P[K.P_BASE] = self.beta * (self.online_F(q, v, h_hat) + self.eta)
+        e = pin.difference(self._model, ref.q, q)
+        worst = _kernel_step(
+            self._design_code, self._law_code, first, e, v, ref.v, ref.a,
+            P, S, self._bD, self._C, self._W, self.dt,
+        )  # fmt: skip
+        self._first = False
+        u = S[K.S_U]
+        tel = self.telemetry
+        if self.design is Design.SIMPLIFIED:
+            tau = pin.computeGeneralizedGravity(self._model, self._data, q) + u
         else:
-            np.divide(s, phi, out=sigma)
-            np.minimum(sigma, 1.0, out=sigma)
-            np.maximum(sigma, -1.0, out=sigma)
-
-        # D1, D2 (FULL) / F2 (DECOUPLED) / F3 (SIMPLIFIED)
-        k = tel.k
-        abs_u = np.abs(u_hat)
-        np.multiply(self._beta_m1, abs_u, out=k)
-        k += base
-        balance = law is Smoothing.BALANCE
-        if design is Design.FULL:
-            if balance:
-                c = self._lam_over_beta * phi - k_d
-                w = np.abs(u_hat - c * sigma)
-            else:
-                w = abs_u
-            k += self._bD @ w  # k'
-            C = tel.C
-            np.multiply(self._bD, np.abs(sigma), out=C)
-            np.subtract(self._eye, C, out=self._I_minus_C)
-            _, _, sol, _info = _dgesv(self._I_minus_C, k, overwrite_a=1, overwrite_b=1)
-            k[:] = sol
-
-        # D5: k̄
-        k_bar = tel.k_bar
-        if balance:
-            np.multiply(self._lam_over_beta, phi, out=k_bar)
-            k_bar += k
-            k_bar -= k_d
-            np.maximum(k_bar, 0.0, out=k_bar)
-        else:
-            k_bar[:] = k
-
-        # B4 / F3
-        u = np.multiply(k_bar, sigma, out=self._u)
-        np.subtract(u_hat, u, out=u)
-        tau = tel.tau
-        if design is Design.SIMPLIFIED:
-            u *= self._gain_scale  # m̂_i u_i
-            g = pin.computeGeneralizedGravity(self._model, self._data, q)
-            np.add(u, g, out=tau)
-        else:
-            u *= self._gain_scale  # G_i (û_i − k̄_i σ_i)
-            tau[:] = pin.rnea(self._model, self._data, q, v, u)
-        tau += self._damping * v
-
+            tau = pin.rnea(self._model, self._data, q, v, u)
+        tau += S[K.S_FV]  # F̂_v v
+        tel.tau = tau
         tel.t = t
-        if balance:
-            tel.phi[:] = phi
-            if not self._warned:
-                self._check_discrete_condition(k_bar, phi)
-            # D6: exact update with k^d held; decay e^{-λT} below Φ*, e^{-λT/β²} above
-            star = np.multiply(self._beta_over_lam, k_d, out=self._star)
-            decay = np.where(phi <= star, self._decay_up, self._decay_down)
-            phi -= star
-            phi *= decay
-            phi += star
-            np.maximum(phi, self.phi_min, out=phi)
-        elif law is Smoothing.SAT:
-            tel.phi[:] = phi
+        if worst >= 2.0 and not self._warned:
+            self._check_discrete_condition(S[K.S_KBAR], S[K.S_PHI_OUT])
         return tau
 
     # ------------------------------------------------------------ internals
