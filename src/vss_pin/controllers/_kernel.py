@@ -33,7 +33,24 @@ S_S, S_UHAT, S_KD, S_SIGMA, S_K, S_KBAR, S_U, S_PHI_OUT, S_FV = 6, 7, 8, 9, 10, 
 N_S = 15
 
 
-@njit(cache=True)
+def warm_up() -> None:
+    """Compile (or load from the cache) the kernel now, so that no step pays for it.
+
+    Numba specialises on read-only arrays: :class:`~vss_pin.trajectory.Reference`
+    arrays are read-only, so both variants of v_d and a_d are prepared.
+    """
+    n = 2
+    P = np.ones((N_P, n))
+    S = np.ones((N_S, n))
+    z = np.zeros(n)
+    frozen = np.zeros(n)
+    frozen.setflags(write=False)
+    m = np.zeros((n, n))
+    for ref in (frozen, z):
+        step(FULL, BALANCE, True, z, z, ref, ref, P, S, m, m.copy(), m.copy(), 1e-3)
+
+
+@njit(cache=True, error_model="numpy")
 def step(
     design: int,
     law: int,

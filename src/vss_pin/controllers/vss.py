@@ -182,6 +182,7 @@ class VSSController(Controller):
         self._initialised = False
         self._first = True
         self._warned = False
+        K.warm_up()
         self._check_discrete_condition_static()
 
     # ---------------------------------------------------------------- interface
