@@ -5,7 +5,9 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import tokenize
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -21,7 +23,35 @@ if TYPE_CHECKING:  # pragma: no cover
     from .trajectory import Reference
 
 FORMAT_VERSION = 1
+#: What a corrupted or truncated .npz can raise inside ``np.load``: besides OSError/ValueError/BadZipFile,
+#: a damaged deflate stream raises zlib.error, a damaged array header tokenize.TokenError or SyntaxError
+#: (it is parsed as a Python literal), and a damaged compression-method field NotImplementedError.
+_READ_ERRORS = (
+    OSError,
+    ValueError,
+    zipfile.BadZipFile,
+    EOFError,
+    KeyError,
+    zlib.error,
+    tokenize.TokenError,
+    SyntaxError,
+    NotImplementedError,
+    MemoryError,
+)
 _SERIES = ("t", "q", "v", "q_ref", "v_ref", "a_ref", "e", "tau", "s", "phi", "k_bar", "step_time")
+
+
+def _umask() -> int:
+    """The process umask, read without changing it where /proc allows."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except OSError:
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
@@ -30,6 +60,7 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; honour the umask like open()
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
@@ -201,7 +232,7 @@ class RunResult:
         try:
             with np.load(path, allow_pickle=False) as z:
                 data = {k: np.array(z[k]) for k in z.files}
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError) as exc:
+        except _READ_ERRORS as exc:
             raise ResultFileError(
                 f"cannot read result file {path}: {exc}. It is corrupted or not a vss_pin run (.npz)."
             ) from exc
