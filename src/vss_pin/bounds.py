@@ -391,6 +391,7 @@ class _InertiaStats:
         rng: np.random.Generator,
         rounds: int,
         per_seed: int = 6,
+        max_seeds: int = 24,
     ) -> None:
         """Local random search around the configurations that hold an extreme."""
         span = np.where(
@@ -402,7 +403,13 @@ class _InertiaStats:
         step = 0.1
         for _ in range(rounds):
             table = np.array(self.cols)
-            seeds = sorted(set(np.argmax(table, axis=0).tolist()))
+            holders = np.argmax(table, axis=0)
+            n = len(self.p_lo)
+            must = set(holders[:n].tolist())  # the minima of P_ii decide the sign test (C1)
+            counts = np.bincount(holders, minlength=len(self.qs))
+            ranked = [int(i) for i in np.argsort(-counts, kind="stable") if counts[i] > 0]
+            cap = max(max_seeds, len(must))
+            seeds = sorted(must | set(ranked[: max(0, cap - len(must))]))
             base = [self.qs[i] for i in seeds]
             for q0 in base:
                 for _ in range(per_seed):
