@@ -1,7 +1,7 @@
 """Meshcat views of a run: a self-contained HTML recording and a live local viewer.
 
 Each view shows the robot, a transparent **ghost** of it following the
-reference, and the end effector's reference path (blue) and actual path (red).
+reference, and the end effector's reference path (teal) and actual path (red).
 Optionally each link is coloured by its joint's tracking error |q_ref,i − q_i|
 or by |s_i| / Φ_i, the sliding variable relative to the boundary layer
 (theory.md B2): green inside, red on or outside the layer.
