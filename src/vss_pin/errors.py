@@ -119,6 +119,51 @@ class TrajectoryError(VSSError):
     """A trajectory cannot be built or leaves the robot's limits."""
 
 
+class JointLimitError(TrajectoryError):
+    """A trajectory leaves a joint's position limits.
+
+    Attributes:
+        joint: the joint's name.
+        t: the first time at which the limit is exceeded [s].
+        value: the joint position there [rad] or [m].
+        limit: the limit exceeded [rad] or [m].
+    """
+
+    def __init__(self, message: str, *, joint: str, t: float, value: float, limit: float) -> None:
+        super().__init__(message)
+        self.joint = joint
+        self.t = t
+        self.value = value
+        self.limit = limit
+
+
+class UnreachableError(TrajectoryError):
+    """A Cartesian point cannot be reached by the end effector.
+
+    Attributes:
+        point: the point [m], world frame.
+        distance: its distance from the first joint's origin [m].
+        reach: an upper bound of the arm's reach from that origin [m].
+        residual: the best end-effector distance to the point the IK achieved [m],
+            or ``None`` when the point is beyond ``reach``.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        point: np.ndarray,
+        distance: float,
+        reach: float,
+        residual: float | None = None,
+    ) -> None:
+        super().__init__(message)
+        self.point = np.array(point, dtype=float)
+        self.distance = distance
+        self.reach = reach
+        self.residual = residual
+
+
 class ConfigError(VSSError):
     """A configuration file or command-line value is invalid."""
 

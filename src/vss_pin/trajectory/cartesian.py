@@ -1,20 +1,4 @@
-"""Reference trajectories: the desired state x_d(t) = (q_d, v_d, a_d) the controllers track.
-
-A :class:`Trajectory` turns a time t [s] into a :class:`Reference` (q_d, v_d = q̇_d,
-a_d = q̈_d), the inputs of the sliding variable (theory.md B1–B3): e = q ⊖ q_d,
-ė = v − v_d and û = a_d − 2λė − λ²e. Every trajectory is clamped to
-[0, duration]: before 0 it returns the start configuration at rest and after the
-end the final configuration at rest (v_d = a_d = 0).
-
-Joint-space trajectories
-    :class:`JointQuintic` (rest-to-rest quintic in the tangent space, so that
-    continuous joints take the shortest way round), :class:`JointViaPoints` (a
-    chain of such quintics) and :class:`Hold` (a constant set point).
-
-Cartesian trajectories
-    :class:`CartesianLine`, the path of the paper's experiments (theory.md I,
-    Figs. 6–8): the end effector moves on a straight line with a trapezoidal
-    speed profile, converted to joint space by inverse kinematics (IK).
+"""Cartesian trajectories: the paper's straight line with a trapezoidal speed profile.
 
 IK method of :class:`CartesianLine`, and why
     The line is a geometric path p(s) = p_start + s (p_goal − p_start),
@@ -65,535 +49,15 @@ IK method of :class:`CartesianLine`, and why
 from __future__ import annotations
 
 import math
-from abc import ABC, abstractmethod
-from bisect import bisect_right
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .errors import InputError, TrajectoryError, check_vector
-from .robot import Robot
-
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-_HUGE = 1e6
-#: Tolerance on joint limits [rad] or [m]: q_home may sit exactly on a limit.
-LIMIT_TOLERANCE = 1e-9
-
-
-# ---------------------------------------------------------------------------
-# Errors carrying data
-# ---------------------------------------------------------------------------
-
-
-class JointLimitError(TrajectoryError):
-    """A trajectory leaves a joint's position limits.
-
-    Attributes:
-        joint: the joint's name.
-        t: the first time at which the limit is exceeded [s].
-        value: the joint position there [rad] or [m].
-        limit: the limit exceeded [rad] or [m].
-    """
-
-    def __init__(self, message: str, *, joint: str, t: float, value: float, limit: float) -> None:
-        super().__init__(message)
-        self.joint = joint
-        self.t = t
-        self.value = value
-        self.limit = limit
-
-
-class UnreachableError(TrajectoryError):
-    """A Cartesian point cannot be reached by the end effector.
-
-    Attributes:
-        point: the point [m], world frame.
-        distance: its distance from the first joint's origin [m].
-        reach: an upper bound of the arm's reach from that origin [m].
-        residual: the best end-effector distance to the point the IK achieved [m],
-            or ``None`` when the point is beyond ``reach``.
-    """
-
-    def __init__(
-        self,
-        message: str,
-        *,
-        point: np.ndarray,
-        distance: float,
-        reach: float,
-        residual: float | None = None,
-    ) -> None:
-        super().__init__(message)
-        self.point = np.array(point, dtype=float)
-        self.distance = distance
-        self.reach = reach
-        self.residual = residual
-
-
-# ---------------------------------------------------------------------------
-# Results
-# ---------------------------------------------------------------------------
-
-
-def _frozen(value: ArrayLike, name: str, ndim: int) -> np.ndarray:
-    arr = np.array(value, dtype=float, copy=True)
-    if arr.ndim != ndim:
-        raise InputError(f"`{name}` must be a {ndim}-D array, got shape {arr.shape}")
-    arr.setflags(write=False)
-    return arr
-
-
-@dataclass(frozen=True, eq=False)
-class Reference:
-    """The desired state x_d at one time: what a controller tracks (theory.md B1–B3).
-
-    The arrays are read-only copies, so a reference can be shared freely.
-
-    Attributes:
-        t: time [s].
-        q: desired configuration q_d, size nq (continuous joints as (cos θ, sin θ)).
-        v: desired velocity v_d = q̇_d, size nv [rad/s] or [m/s].
-        a: desired acceleration a_d = q̈_d, size nv [rad/s²] or [m/s²].
-    """
-
-    t: float
-    q: np.ndarray
-    v: np.ndarray
-    a: np.ndarray
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "t", float(self.t))
-        for name in ("q", "v", "a"):
-            object.__setattr__(self, name, _frozen(getattr(self, name), name, 1))
-        if self.v.shape != self.a.shape or self.q.size < self.v.size:
-            raise InputError(
-                f"Reference needs v and a of the same size nv <= nq; got q {self.q.shape}, "
-                f"v {self.v.shape}, a {self.a.shape}"
-            )
-
-    @classmethod
-    def _owned(cls, t: float, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> Reference:
-        """Wrap arrays the caller owns and has made read-only (no copy: the hot path)."""
-        ref = object.__new__(cls)
-        object.__setattr__(ref, "t", t)
-        object.__setattr__(ref, "q", q)
-        object.__setattr__(ref, "v", v)
-        object.__setattr__(ref, "a", a)
-        return ref
-
-
-@dataclass(frozen=True, eq=False)
-class Samples:
-    """A trajectory sampled at N times (the result of :meth:`Trajectory.sample_many`).
-
-    Attributes:
-        t: times, shape (N,) [s].
-        q: configurations, shape (N, nq).
-        v: velocities, shape (N, nv) [rad/s].
-        a: accelerations, shape (N, nv) [rad/s²].
-    """
-
-    t: np.ndarray
-    q: np.ndarray
-    v: np.ndarray
-    a: np.ndarray
-
-    def __post_init__(self) -> None:
-        for name, ndim in (("t", 1), ("q", 2), ("v", 2), ("a", 2)):
-            object.__setattr__(self, name, _frozen(getattr(self, name), name, ndim))
-
-    def __len__(self) -> int:
-        return int(self.t.size)
-
-
-# ---------------------------------------------------------------------------
-# Validation helpers
-# ---------------------------------------------------------------------------
-
-
-def _duration(value: float, name: str = "duration") -> float:
-    try:
-        d = float(value)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"`{name}` must be a number of seconds, got {value!r}") from exc
-    if not (math.isfinite(d) and d > 0.0):
-        raise InputError(f"`{name}` must be finite and > 0 [s], got {value!r}")
-    return d
-
-
-def _configuration(robot: Robot, q: ArrayLike, name: str) -> np.ndarray:
-    """A finite configuration of size nq with unit (cos θ, sin θ) pairs, as a new array."""
-    arr = np.array(check_vector(q, robot.nq, name), dtype=float)
-    model = robot.model
-    for j in range(1, model.njoints):
-        joint = model.joints[j]
-        if joint.nq == 2 and joint.nv == 1:
-            c, s = arr[joint.idx_q : joint.idx_q + 2]
-            norm = math.hypot(c, s)
-            if abs(norm - 1.0) > 1e-6:
-                raise InputError(
-                    f"`{name}`: joint {model.names[j]!r} is continuous and stored as (cos θ, sin θ) "
-                    f"at q[{joint.idx_q}:{joint.idx_q + 2}], which must have unit norm, got {norm:.6g}"
-                )
-    return arr
-
-
-@dataclass(frozen=True)
-class _Limits:
-    """The finite position limits of a robot's bounded (nq == nv) joints."""
-
-    index: np.ndarray  # indices into q
-    lower: np.ndarray
-    upper: np.ndarray
-    names: tuple[str, ...]
-    units: tuple[str, ...]
-
-    @classmethod
-    def of(cls, robot: Robot) -> _Limits:
-        model = robot.model
-        lo = np.asarray(model.lowerPositionLimit, dtype=float)
-        hi = np.asarray(model.upperPositionLimit, dtype=float)
-        index, names, units = [], [], []
-        for j in range(1, model.njoints):
-            joint = model.joints[j]
-            if joint.nq != joint.nv:  # continuous joint: no limit
-                continue
-            unit = "m" if "Prismatic" in joint.shortname() else "rad"
-            for k in range(joint.nq):
-                i = joint.idx_q + k
-                if (
-                    math.isfinite(lo[i])
-                    and math.isfinite(hi[i])
-                    and hi[i] > lo[i]
-                    and max(abs(lo[i]), abs(hi[i])) < _HUGE
-                ):
-                    index.append(i)
-                    names.append(str(model.names[j]))
-                    units.append(unit)
-        idx = np.array(index, dtype=int)
-        return cls(idx, lo[idx].copy(), hi[idx].copy(), tuple(names), tuple(units))
-
-    def check(self, qs: np.ndarray, ts: np.ndarray, what: str) -> None:
-        """Raise JointLimitError at the first time a bounded joint leaves its limits."""
-        if self.index.size == 0:
-            return
-        sub = np.atleast_2d(qs)[:, self.index]
-        below = sub < self.lower - LIMIT_TOLERANCE
-        above = sub > self.upper + LIMIT_TOLERANCE
-        bad = below | above
-        if not bad.any():
-            return
-        row = int(np.argmax(bad.any(axis=1)))
-        col = int(np.argmax(bad[row]))
-        value = float(sub[row, col])
-        is_low = bool(below[row, col])
-        limit = float(self.lower[col] if is_low else self.upper[col])
-        t = float(ts[row])
-        name, unit = self.names[col], self.units[col]
-        raise JointLimitError(
-            f"{what} leaves the joint limits: joint {name!r} reaches {value:.6g} {unit} at "
-            f"t = {t:.4g} s, {'below its lower' if is_low else 'above its upper'} limit "
-            f"{limit:.6g} {unit}. Choose targets inside the limits"
-            + (" or another start posture (q_init=...)." if "CartesianLine" in what else "."),
-            joint=name,
-            t=t,
-            value=value,
-            limit=limit,
-        )
-
-
-def _integrate_rows(model: pin.Model, q0: np.ndarray, dq: np.ndarray, linear: bool) -> np.ndarray:
-    """Rows q0 ⊕ dq[i] (plain addition when every joint has nq == nv)."""
-    if linear:
-        return q0 + dq
-    return np.array([pin.integrate(model, q0, row) for row in dq])
-
-
-# ---------------------------------------------------------------------------
-# Base class
-# ---------------------------------------------------------------------------
-
-
-class Trajectory(ABC):
-    """A reference trajectory of a robot on [0, duration], clamped outside.
-
-    Subclasses set the start and end configurations with :meth:`_set_ends` and
-    implement :meth:`_eval` (and, where it vectorises, :meth:`_eval_many`) for
-    0 < t < duration.
-
-    Attributes:
-        robot: the robot the references are for.
-        duration: T, the time the motion takes [s].
-    """
-
-    def __init__(self, robot: Robot, duration: float) -> None:
-        if not isinstance(robot, Robot):
-            raise InputError(f"`robot` must be a vss_pin Robot (see load_robot), got {type(robot).__name__}")
-        self.robot = robot
-        self.duration = _duration(duration)
-        zeros = np.zeros(robot.nv)
-        zeros.setflags(write=False)
-        self._zeros = zeros
-        self._linear = robot.nq == robot.nv
-
-    def _set_ends(self, q_start: np.ndarray, q_end: np.ndarray) -> None:
-        self._q0 = np.array(q_start, dtype=float)
-        self._q0.setflags(write=False)
-        self._q1 = np.array(q_end, dtype=float)
-        self._q1.setflags(write=False)
-
-    @property
-    def q_start(self) -> np.ndarray:
-        """Configuration at t ≤ 0 (a copy)."""
-        return self._q0.copy()
-
-    @property
-    def q_end(self) -> np.ndarray:
-        """Configuration at t ≥ duration (a copy)."""
-        return self._q1.copy()
-
-    def sample(self, t: float) -> Reference:
-        """The reference x_d(t).
-
-        Args:
-            t: time [s]. Before 0 the result is the start configuration at rest,
-                from ``duration`` on the final configuration at rest.
-
-        Returns:
-            A :class:`Reference` with read-only q (size nq), v and a (size nv).
-
-        Raises:
-            InputError: ``t`` is NaN.
-        """
-        t = float(t)
-        if t > 0.0:
-            if t < self.duration:
-                q, v, a = self._eval(t)
-                return Reference._owned(t, q, v, a)
-            return Reference._owned(t, self._q1, self._zeros, self._zeros)
-        if t <= 0.0:
-            return Reference._owned(t, self._q0, self._zeros, self._zeros)
-        raise InputError(f"`t` must be a time in seconds, got {t}")
-
-    def sample_many(self, ts: ArrayLike) -> Samples:
-        """The reference at many times, vectorised where the trajectory allows.
-
-        Args:
-            ts: times, shape (N,) [s]; clamped to [0, duration] as in :meth:`sample`.
-
-        Returns:
-            :class:`Samples` with q (N, nq), v (N, nv), a (N, nv).
-        """
-        t = np.array(ts, dtype=float).reshape(-1)
-        if np.isnan(t).any():
-            raise InputError("`ts` must not contain NaN")
-        n = t.size
-        q = np.empty((n, self.robot.nq))
-        v = np.zeros((n, self.robot.nv))
-        a = np.zeros((n, self.robot.nv))
-        before = t <= 0.0
-        after = t >= self.duration
-        inside = ~(before | after)
-        q[before] = self._q0
-        q[after] = self._q1
-        if inside.any():
-            q[inside], v[inside], a[inside] = self._eval_many(t[inside])
-        return Samples(t, q, v, a)
-
-    @abstractmethod
-    def _eval(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(q, v, a) at 0 < t < duration, as new read-only arrays."""
-
-    def _eval_many(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(q, v, a) rows at times 0 < t < duration; override to vectorise."""
-        rows = [self._eval(float(ti)) for ti in t]
-        return (
-            np.array([r[0] for r in rows]),
-            np.array([r[1] for r in rows]),
-            np.array([r[2] for r in rows]),
-        )
-
-
-def _readonly(*arrays: np.ndarray) -> None:
-    for arr in arrays:
-        arr.setflags(write=False)
-
-
-# ---------------------------------------------------------------------------
-# Joint-space trajectories
-# ---------------------------------------------------------------------------
-
-
-def quintic_profile(tau: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The rest-to-rest quintic s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ and its τ-derivatives.
-
-    s(0) = 0, s(1) = 1, and s', s'' vanish at both ends.
-
-    Args:
-        tau: normalised time τ = t / T ∈ [0, 1] [-].
-
-    Returns:
-        (s, ds/dτ, d²s/dτ²).
-    """
-    x = np.asarray(tau, dtype=float)
-    x2 = x * x
-    s = x2 * x * (10.0 + x * (-15.0 + 6.0 * x))
-    ds = 30.0 * x2 * (1.0 - x) ** 2
-    dds = 60.0 * x * (1.0 + x * (-3.0 + 2.0 * x))
-    return s, ds, dds
-
-
-class JointQuintic(Trajectory):
-    """Rest-to-rest quintic from q0 to q1 in the tangent space.
-
-    q(t) = q0 ⊕ s(t/T) Δ with Δ = q1 ⊖ q0 (``pin.difference``), so continuous
-    joints take the shortest way round (|Δ_i| ≤ π); v = ṡ Δ, a = s̈ Δ. Velocity
-    and acceleration vanish at t = 0 and t = T. Each bounded coordinate moves
-    monotonically from q0 to q1, so the path is inside the limits iff q0 and
-    q1 are. Peak speed 1.875 |Δ|/T, peak acceleration 5.774 |Δ|/T².
-
-    Args:
-        robot: the robot.
-        q0: start configuration, size nq.
-        q1: goal configuration, size nq.
-        duration: T > 0 [s].
-
-    Raises:
-        InputError: wrong size, non-finite value, continuous-joint pair not of
-            unit norm, or duration ≤ 0.
-        JointLimitError: q0 or q1 outside a bounded joint's limits.
-    """
-
-    def __init__(self, robot: Robot, q0: ArrayLike, q1: ArrayLike, duration: float) -> None:
-        super().__init__(robot, duration)
-        q0 = _configuration(robot, q0, "q0")
-        q1 = _configuration(robot, q1, "q1")
-        _Limits.of(robot).check(np.array([q0, q1]), np.array([0.0, self.duration]), "JointQuintic")
-        self._set_ends(q0, q1)
-        self._delta = pin.difference(robot.model, q0, q1)
-        self._delta.setflags(write=False)
-
-    @property
-    def delta(self) -> np.ndarray:
-        """Δ = q1 ⊖ q0, the tangent-space displacement [rad] (a copy)."""
-        return self._delta.copy()
-
-    def _eval(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        T = self.duration
-        x = t / T
-        x2 = x * x
-        s = x2 * x * (10.0 + x * (-15.0 + 6.0 * x))
-        sd = 30.0 * x2 * (1.0 - x) ** 2 / T
-        sdd = 60.0 * x * (1.0 + x * (-3.0 + 2.0 * x)) / (T * T)
-        d = self._delta
-        q = self._q0 + s * d if self._linear else pin.integrate(self.robot.model, self._q0, s * d)
-        v = sd * d
-        a = sdd * d
-        _readonly(q, v, a)
-        return q, v, a
-
-    def _eval_many(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        T = self.duration
-        s, ds, dds = quintic_profile(t / T)
-        d = self._delta
-        q = _integrate_rows(self.robot.model, self._q0, s[:, None] * d, self._linear)
-        return q, (ds / T)[:, None] * d, (dds / (T * T))[:, None] * d
-
-
-class JointViaPoints(Trajectory):
-    """A chain of rest-to-rest quintics through via points q_0, q_1, …, q_n.
-
-    The robot stops at every via point (v = a = 0 there). We chose this over a
-    C² spline through the points because each segment is a :class:`JointQuintic`:
-    every bounded coordinate moves monotonically between consecutive points, so
-    the path stays inside the joint limits whenever the via points do (a spline
-    overshoots), the via points are hit exactly at rest, and there is no
-    coupling between segments to tune. The price is a stop at each point.
-
-    Args:
-        robot: the robot.
-        qs: the via points, n + 1 ≥ 2 configurations of size nq.
-        durations: the n segment durations [s], or one duration for all.
-
-    Raises:
-        InputError: fewer than two points, a point of the wrong size, wrong
-            number of durations, or a duration ≤ 0.
-        JointLimitError: a via point outside a bounded joint's limits.
-    """
-
-    def __init__(self, robot: Robot, qs: Sequence[ArrayLike], durations: float | Sequence[float]) -> None:
-        points = [_configuration(robot, q, f"qs[{i}]") for i, q in enumerate(qs)]
-        if len(points) < 2:
-            raise InputError(f"`qs` needs at least 2 via points, got {len(points)}")
-        n = len(points) - 1
-        d = np.atleast_1d(np.asarray(durations, dtype=float))
-        if d.size == 1:
-            d = np.full(n, float(d[0]))
-        if d.shape != (n,):
-            raise InputError(f"`durations` must be one duration or {n} (one per segment), got {d.size}")
-        segs = [_duration(x, f"durations[{i}]") for i, x in enumerate(d)]
-        starts = np.concatenate([[0.0], np.cumsum(segs)])
-        super().__init__(robot, float(starts[-1]))
-        _Limits.of(robot).check(np.array(points), starts, "JointViaPoints")
-        self._segments = [JointQuintic(robot, points[i], points[i + 1], segs[i]) for i in range(n)]
-        self._starts = starts
-        self._set_ends(points[0], points[-1])
-
-    @property
-    def times(self) -> np.ndarray:
-        """The times at which the via points are reached [s], shape (n + 1,)."""
-        return self._starts.copy()
-
-    def _eval(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        k = min(bisect_right(self._starts, t) - 1, len(self._segments) - 1)
-        seg = self._segments[k]
-        tl = t - self._starts[k]
-        if tl <= 0.0:
-            return seg._q0, self._zeros, self._zeros
-        return seg._eval(tl)
-
-    def _eval_many(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        k = np.clip(np.searchsorted(self._starts, t, side="right") - 1, 0, len(self._segments) - 1)
-        q = np.empty((t.size, self.robot.nq))
-        v = np.zeros((t.size, self.robot.nv))
-        a = np.zeros((t.size, self.robot.nv))
-        for i, seg in enumerate(self._segments):
-            m = k == i
-            if m.any():
-                q[m], v[m], a[m] = seg._eval_many(np.clip(t[m] - self._starts[i], 0.0, seg.duration))
-        return q, v, a
-
-
-class Hold(Trajectory):
-    """A constant reference: q_d = q, v_d = a_d = 0 at all times.
-
-    Args:
-        robot: the robot.
-        q: the configuration to hold, size nq.
-        duration: how long the motion is meant to last [s] (e.g. for a
-            simulation); the reference is the same at every t.
-
-    Raises:
-        InputError: wrong size, non-finite value, or duration ≤ 0.
-        JointLimitError: q outside a bounded joint's limits.
-    """
-
-    def __init__(self, robot: Robot, q: ArrayLike, duration: float = 1.0) -> None:
-        super().__init__(robot, duration)
-        q = _configuration(robot, q, "q")
-        _Limits.of(robot).check(q[None], np.array([0.0]), "Hold")
-        self._set_ends(q, q)
-
-    def _eval(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return self._q0, self._zeros, self._zeros
-
-    def _eval_many(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        n = t.size
-        return np.tile(self._q0, (n, 1)), np.zeros((n, self.robot.nv)), np.zeros((n, self.robot.nv))
-
+from ..errors import InputError, JointLimitError, TrajectoryError, UnreachableError, check_vector
+from ..robot import Robot
+from .base import _HUGE, _LWA, Trajectory, _configuration, _duration, _frozen, _integrate_rows, _Limits
 
 # ---------------------------------------------------------------------------
 # Trapezoidal timing
@@ -739,6 +203,18 @@ def _fmt(p: np.ndarray) -> str:
     return "[" + ", ".join(f"{(x if abs(x) > 1e-12 else 0.0) + 0.0:.4g}" for x in p) + "]"
 
 
+def _frame_jacobian(
+    model: pin.Model, data: pin.Data, fid: int, *, time_variation: bool = False
+) -> np.ndarray:
+    """The (6, nv) world-aligned frame Jacobian (or its time variation).
+
+    Pinocchio returns a 1-D (6,) array when nv = 1; reshape it, so that
+    1-DOF robots go through the same code as the others.
+    """
+    get = pin.getFrameJacobianTimeVariation if time_variation else pin.getFrameJacobian
+    return np.asarray(get(model, data, fid, _LWA)).reshape(6, model.nv)
+
+
 def _task_basis(robot: Robot, q_init: np.ndarray, orientation: bool) -> tuple[np.ndarray, np.ndarray]:
     """Orthonormal rows spanning the task directions the ee can move in: (task, position only).
 
@@ -753,7 +229,7 @@ def _task_basis(robot: Robot, q_init: np.ndarray, orientation: bool) -> tuple[np
     for q in [q_init] + [robot.random_configuration(rng) for _ in range(4)]:
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
-        Js.append(pin.getFrameJacobian(model, data, robot.ee_frame_id, _LWA))
+        Js.append(_frame_jacobian(model, data, robot.ee_frame_id))
     J = np.hstack(Js)
 
     def basis(M: np.ndarray) -> np.ndarray:
@@ -771,7 +247,9 @@ def _task_sigma(robot: Robot, q: np.ndarray) -> float:
     data = robot.model.createData()
     pin.computeJointJacobians(robot.model, data, q)
     pin.updateFramePlacements(robot.model, data)
-    J = pin.getFrameJacobian(robot.model, data, robot.ee_frame_id, _LWA)[:3]
+    J = _frame_jacobian(robot.model, data, robot.ee_frame_id)[:3]
+    if P.shape[0] == 0:  # the ee cannot move at all (e.g. a turntable's tip on its axis)
+        return 0.0
     return float(np.linalg.svd(P @ J, compute_uv=False)[-1])
 
 
@@ -818,7 +296,7 @@ class _LineIK:
         m, d = self.model, self.data
         pin.computeJointJacobians(m, d, q)
         pin.updateFramePlacement(m, d, self.fid)
-        J = pin.getFrameJacobian(m, d, self.fid, _LWA)[self.rows]
+        J = _frame_jacobian(m, d, self.fid)[self.rows]
         oMf = d.oMf[self.fid]
         err = self.p_start + s * self.dp - oMf.translation
         if self.R is not None:
@@ -843,7 +321,7 @@ class _LineIK:
         q, Jt, A_inv, r, eq = terms["q"], terms["Jt"], terms["A_inv"], terms["r"], terms["eq"]
         pin.computeJointJacobiansTimeVariation(m, d, q, qd)
         pin.updateFramePlacement(m, d, self.fid)
-        dJt = self.P @ pin.getFrameJacobianTimeVariation(m, d, self.fid, _LWA)[self.rows]
+        dJt = self.P @ _frame_jacobian(m, d, self.fid, time_variation=True)[self.rows]
 
         def pinv(x: np.ndarray) -> np.ndarray:  # J⁺ x
             return Jt.T @ (A_inv @ x)
