@@ -29,8 +29,9 @@ N_P = 14
 
 # rows of S (state, inputs and outputs)
 S_E, S_EDOT, S_AD, S_Z, S_EPREV, S_PHI = 0, 1, 2, 3, 4, 5
-S_S, S_UHAT, S_KD, S_SIGMA, S_K, S_KBAR, S_U, S_PHI_OUT, S_FV = 6, 7, 8, 9, 10, 11, 12, 13, 14
-N_S = 15
+S_S, S_UHAT, S_KD, S_SIGMA, S_K, S_KBAR, S_U, S_PHI_OUT = 6, 7, 8, 9, 10, 11, 12, 13
+S_FV, S_UFV = 14, 15
+N_S = 16
 
 
 def warm_up() -> None:
@@ -47,7 +48,8 @@ def warm_up() -> None:
     frozen.setflags(write=False)
     m = np.zeros((n, n))
     for ref in (frozen, z):
-        step(FULL, BALANCE, True, z, z, ref, ref, P, S, m, m.copy(), m.copy(), 1e-3)
+        for linear in (True, False):
+            step(FULL, BALANCE, True, linear, z, ref, z, ref, ref, P, S, m, m.copy(), m.copy(), 1e-3)
 
 
 @njit(cache=True, error_model="numpy")
@@ -55,7 +57,9 @@ def step(
     design: int,
     law: int,
     first: bool,
+    linear: bool,
     e_in: np.ndarray,
+    q_ref: np.ndarray,
     v: np.ndarray,
     v_ref: np.ndarray,
     a_ref: np.ndarray,
@@ -68,16 +72,18 @@ def step(
 ) -> float:
     """One step of the VSS arithmetic, in place on ``S``; returns max_i β_i k̄_i T / Φ_i.
 
-    Inputs: e = q ⊖ q_d (``e_in``), v, v_d and a_d; they are copied into rows
+    Inputs: e = q ⊖ q_d (``e_in``; or, when ``linear`` — every joint a vector
+    space, nq = nv — ``e_in`` is q and e = q − q_d is formed here), v, v_d and
+    a_d; they are copied into rows
     S_E, S_EDOT (ė = v − v_d) and S_AD. Also read from ``S``: the integral z and the
     previous error (S_Z, S_EPREV; z is advanced here by the trapezoidal rule,
     except on the ``first`` step, where z(0) was set so that s(0) = 0)
     and Φ (S_PHI, advanced here by D6 when ``law`` is BALANCE). Outputs: s, û,
     k^d, σ, k, k̄, the command u (G_i(û_i − k̄_iσ_i), or m̂_i(…) for SIMPLIFIED)
-    the Φ used in this step (S_PHI_OUT), and F̂_v v (S_FV, with the damping in
-    row P_DAMPING), to add to the torque. ``P[P_BASE]`` holds β(F + η), or
-    β(d + η) for SIMPLIFIED. ``C`` receives the coupling matrix (FULL) and ``W``
-    the LU factors of I − C.
+    the Φ used in this step (S_PHI_OUT), F̂_v v (S_FV, with the damping in row
+    P_DAMPING) and u + F̂_v v (S_UFV): the torque terms besides Pinocchio's.
+    ``P[P_BASE]`` holds β(F + η), or β(d + η) for SIMPLIFIED. ``C`` receives the
+    coupling matrix (FULL) and ``W`` the LU factors of I − C.
     """
     n = S.shape[1]
     e = S[S_E]
@@ -95,7 +101,7 @@ def step(
     u = S[S_U]
     half = 0.5 * dt
     for i in range(n):
-        e[i] = e_in[i]
+        e[i] = e_in[i] - q_ref[i] if linear else e_in[i]
         e_dot[i] = v[i] - v_ref[i]
         a_d[i] = a_ref[i]
         S[S_FV, i] = P[P_DAMPING, i] * v[i]
@@ -158,6 +164,7 @@ def step(
         else:
             k_bar[i] = k[i]
         u[i] = P[P_GAIN, i] * (u_hat[i] - k_bar[i] * sigma[i])  # B4 / F3
+        S[S_UFV, i] = u[i] + S[S_FV, i]
         S[S_PHI_OUT, i] = phi[i]
         if law == BALANCE:  # D6, exact update with k^d held, then the floor
             star = P[P_BETA_OVER_LAM, i] * k_d[i]

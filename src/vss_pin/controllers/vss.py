@@ -177,6 +177,10 @@ class VSSController(Controller):
         self.telemetry = tel
         self._C = np.zeros((n, n))
         self._W = np.zeros((n, n))
+        self._u, self._fv, self._ufv = S[K.S_U], S[K.S_FV], S[K.S_UFV]
+        self._simplified = self.design is Design.SIMPLIFIED
+        # e = q − q_d in the kernel when every joint is a vector space (no continuous joint)
+        self._linear = all(model.joints[j].nq == model.joints[j].nv for j in range(1, model.njoints))
         if self.design is Design.FULL:
             tel.C = self._C
         self._initialised = False
@@ -257,19 +261,19 @@ class VSSController(Controller):
         if self.online_F is not None:
             h_hat = pin.nonLinearEffects(self._model, self._data, q, v) + self._damping * v
             P[K.P_BASE] = self.beta * (self.online_F(q, v, h_hat) + self.eta)
-        e = pin.difference(self._model, ref.q, q)
+        linear = self._linear
+        e = q if linear else pin.difference(self._model, ref.q, q)
         worst = _kernel_step(
-            self._design_code, self._law_code, first, e, v, ref.v, ref.a,
+            self._design_code, self._law_code, first, linear, e, ref.q, v, ref.v, ref.a,
             P, S, self._bD, self._C, self._W, self.dt,
         )  # fmt: skip
         self._first = False
-        u = S[K.S_U]
         tel = self.telemetry
-        if self.design is Design.SIMPLIFIED:
-            tau = pin.computeGeneralizedGravity(self._model, self._data, q) + u
+        if self._simplified:
+            tau = pin.computeGeneralizedGravity(self._model, self._data, q) + self._ufv
         else:
-            tau = pin.rnea(self._model, self._data, q, v, u)
-        tau += S[K.S_FV]  # F̂_v v
+            tau = pin.rnea(self._model, self._data, q, v, self._u)
+            tau += self._fv  # F̂_v v
         tel.tau = tau
         tel.t = t
         if worst >= 2.0 and not self._warned:
