@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .config import parse_args
 from .errors import ConfigError, VSSError
 
 
@@ -153,6 +154,92 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+def _load_study(args: argparse.Namespace, armature: float | None = None):
+    """Like _load, and also ``chain:N`` (a generated n-link chain); ``armature`` overrides --armature."""
+    from .studies.common import load_study_robot
+
+    locked = tuple(j for j in args.lock.split(",") if j) or default_locked_joints(args.robot)
+    return load_study_robot(
+        args.robot, ee_frame=args.ee_frame, locked_joints=locked,
+        armature=args.armature if armature is None else armature, damping=args.damping,
+    )  # fmt: skip
+
+
+def _regenerate(args: argparse.Namespace) -> str:
+    import shlex
+
+    argv = getattr(args, "_argv", None)
+    return "" if argv is None else "vss-pin " + shlex.join(argv)
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from .studies.compare import CompareConfig, compare_text, run_compare, write_compare
+
+    config = CompareConfig(
+        designs=args.designs, smoothings=args.smoothing, baselines=not args.no_baselines,
+        n_plants=args.plants, seed=args.seed, lam=args.lam, eta=args.eta, dt=args.dt,
+        length=args.length, duration=args.duration, settle=args.settle,
+        n_configurations=args.configurations, bound_plants=args.bound_plants, margin=args.margin,
+        progress=not args.no_progress,
+    )  # fmt: skip
+    result = run_compare(_load_study(args), _uncertainty(args), config)
+    paths = write_compare(result, args.out, command=_regenerate(args))
+    print(compare_text(result))
+    print("wrote " + ", ".join(str(p) for p in paths))
+    return 0
+
+
+def _cmd_feasibility(args: argparse.Namespace) -> int:
+    from .studies.feasibility import FeasibilityConfig, largest_lines, run_feasibility, write_feasibility
+
+    config = FeasibilityConfig(
+        payloads=args.payloads, inertias=args.inertias, armatures=args.armatures, armature=args.armature,
+        n_configurations=args.configurations, n_plants=args.plants, margin=args.margin, seed=args.seed,
+        progress=not args.no_progress,
+    )  # fmt: skip
+    robot_own = args.armature
+
+    def load(a: float | None):
+        args.armature = None  # None: the robot's own armature
+        try:
+            return _load_study(args, armature=a)
+        finally:
+            args.armature = robot_own
+
+    result = run_feasibility(load, config, name=args.robot)
+    for line in largest_lines(result):
+        print(line)
+    print(
+        f"grid: {len(result.cells)} cells in {result.grid_s:.1f} s "
+        f"({config.n_configurations} configurations, {config.n_plants} plants per cell); "
+        f"total {result.elapsed_s:.1f} s"
+    )
+    out = args.out or f"feasibility-{args.robot.replace(':', '').replace('/', '_')}"
+    paths = write_feasibility(result, out, command=_regenerate(args))
+    print("wrote " + ", ".join(str(p) for p in paths))
+    return 0
+
+
+def _cmd_recommend(args: argparse.Namespace) -> int:
+    from .studies.recommend import RecommendConfig, run_recommend, write_recommend
+
+    config = RecommendConfig(
+        dt=args.dt, designs=args.designs, smoothings=args.smoothing, budget_fraction=args.budget,
+        slowdown=args.slowdown, tolerance=args.tolerance, lam=args.lam, eta=args.eta,
+        length=args.length, duration=args.duration, n_configurations=args.configurations,
+        bound_plants=args.bound_plants, seed=args.seed,
+    )  # fmt: skip
+    rec = run_recommend(_load_study(args), _uncertainty(args), config)
+    print(rec.table())
+    print()
+    print(f"recommended: {rec.choice or 'none'}")
+    print(rec.rationale)
+    if args.out:
+        paths = write_recommend(rec, args.out, command=_regenerate(args))
+        print("wrote " + ", ".join(str(p) for p in paths))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``vss-pin``."""
     parser = argparse.ArgumentParser(
@@ -209,13 +296,71 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="smoke version: shorter path, fewer cases")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_paper)
+
+    p = sub.add_parser("compare", help="VSS designs vs computed torque and PD+gravity on one robot and path")
+    _add_robot_args(p, positional=False)
+    _add_uncertainty_args(p)
+    p.add_argument("--designs", default="full,decoupled,simplified", help="comma-separated designs")
+    p.add_argument("--smoothing", default="balance", help="comma-separated: sign, sat, balance, conti")
+    p.add_argument("--no-baselines", action="store_true", help="skip computed torque and PD + gravity")
+    p.add_argument("--plants", type=int, default=5, help="seeded random plants besides the worst vertex")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--lam", type=float, default=None, help="lambda [1/s] (default 40 on two_link, else 20)")
+    p.add_argument("--eta", type=float, default=None, help="eta [rad/s^2] (default = lambda)")
+    p.add_argument("--dt", type=float, default=None, help="sampling period [s] (default 0.001)")
+    p.add_argument("--length", type=float, default=None, help="Cartesian line length [m] (0.4 two_link, 0.2)")
+    p.add_argument("--duration", type=float, default=None, help="path duration [s] (default 2)")
+    p.add_argument("--settle", type=float, default=None, help="time after the path [s] (default 0.5)")
+    p.add_argument("--configurations", type=int, default=300, help="configurations sampled by the bounds")
+    p.add_argument("--bound-plants", type=int, default=40, help="random plants sampled by the bounds")
+    p.add_argument("--margin", type=float, default=1.1, help="safety margin mu >= 1 of the bounds")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--out", required=True, help="output directory (compare.csv, compare.md, figures)")
+    p.set_defaults(func=_cmd_compare)
+
+    p = sub.add_parser("feasibility", help="rho(C) and p_min over payload x link uncertainty x armature")
+    _add_robot_args(p, positional=False)
+    p.add_argument("--payloads", default="0,0.5,1,2,3", help="upper payloads m of the ranges [0, m] [kg]")
+    p.add_argument("--inertias", default="0,0.05,0.1,0.2", help="link uncertainties rho_I")
+    p.add_argument("--armatures", default="0,0.1,0.3", help="armatures J r^2 per joint [kg m^2]")
+    p.add_argument("--configurations", type=int, default=100, help="configurations per cell")
+    p.add_argument("--plants", type=int, default=10, help="random plants per cell")
+    p.add_argument("--margin", type=float, default=1.1, help="safety margin mu >= 1")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--out", default=None, help="output directory (default feasibility-ROBOT)")
+    p.set_defaults(func=_cmd_feasibility)
+
+    p = sub.add_parser("recommend", help="the cheapest design/smoothing that fits T and tracks best")
+    _add_robot_args(p, positional=False)
+    _add_uncertainty_args(p)
+    p.add_argument("--dt", type=float, default=1e-3, help="sampling period T [s]")
+    p.add_argument("--designs", default="full,decoupled,simplified", help="comma-separated designs")
+    p.add_argument("--smoothing", default="sign,sat,balance,conti", help="comma-separated smoothing laws")
+    p.add_argument("--budget", type=float, default=0.2, help="step budget as a fraction of T (default 0.2)")
+    p.add_argument("--slowdown", type=float, default=1.0, help="target computer this many times slower")
+    p.add_argument("--tolerance", type=float, default=0.1, help="scores within this margin tie")
+    p.add_argument("--lam", type=float, default=None, help="lambda [1/s] (default per robot, <= 1/(5T))")
+    p.add_argument("--eta", type=float, default=None, help="eta [rad/s^2]")
+    p.add_argument("--length", type=float, default=None, help="Cartesian line length [m]")
+    p.add_argument("--duration", type=float, default=1.0, help="path duration of the ranking run [s]")
+    p.add_argument("--configurations", type=int, default=200, help="configurations sampled by the bounds")
+    p.add_argument("--bound-plants", type=int, default=20, help="random plants sampled by the bounds")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default=None, help="also write recommend.csv and recommend.md here")
+    p.set_defaults(func=_cmd_recommend)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``vss-pin``; return the exit status."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:  # --config FILE.toml on every command, and early checks of robot, design, dt (vss_pin.config)
+        args = parse_args(parser, argv)
+    except ConfigError as exc:
+        prog = " ".join(x for x in ("vss-pin", getattr(exc, "command", None)) if x)
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("default")

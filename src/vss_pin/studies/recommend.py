@@ -1,0 +1,497 @@
+"""Recommend a design and smoothing law for a robot and sampling period (the paper's claim 5).
+
+The paper's design principle (theory.md I, claim 5) ties the choice of law to
+the sampling rate the computer allows. :func:`run_recommend` (CLI:
+``vss-pin recommend --robot R --dt T``) automates it on this machine:
+
+1. **Cost.** Every design × smoothing (theory.md F1–F3 × E1–E4) is built
+   from the same bounds, and its ``compute()`` is timed call by call on real
+   states: the reference along the path plus an offset of 1 mrad and
+   0.01 rad/s, so that every branch runs as in closed loop, with z and Φ
+   evolving. After one untimed warm-up pass, the laws are timed in turn
+   (interleaved, to share any drift of the machine's load) over
+   ``timing_repeats`` passes; the **median** call is the step cost. With
+   ``slowdown`` > 1 the costs are scaled to a target computer that many times
+   slower than this one.
+2. **Budget.** A law fits when its step cost is at most ``budget_fraction``
+   (default **20 %**) of T: the rest of the period is left to I/O, the
+   estimator, the operating system and jitter. The full design is also out
+   when its bounds have ρ ≥ 1 (theory.md D2).
+3. **Ranking.** Each law that fits runs once, on the worst vertex of Θ along
+   a short path (1 s line + 0.25 s at rest), and is scored by
+   ``score = (max|e| / best max|e|) · (TV / best TV)`` over the laws that
+   ran (TV: total variation of τ per second, summed over joints, theory.md
+   H3): 1 is ideal, twice the error weighs like twice the chattering, and the
+   ranking does not depend on which law sets the "best" values. A run that
+   diverges is not ranked.
+4. **Choice.** Among the laws whose score is within ``tolerance`` (10 %) of
+   the best, the **cheapest** is recommended: computation that buys no
+   measurable tracking or smoothness is not worth spending, which is the
+   spirit of claim 5. Costs within 10 % of the cheapest (:data:`COST_NOISE`)
+   are a tie, broken by the score, so timing noise does not decide.
+
+SAT's fixed layer and CONTI's δ are the balance condition's equilibrium at
+rest (:func:`~vss_pin.studies.compare.rest_layer`), so all laws share the
+small-signal gain inside the layer. λ defaults to
+:func:`~vss_pin.studies.common.settings_for` (capped at 1/(5T), theory.md D7).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..bounds import Bounds, estimate_bounds
+from ..controllers.vss import Design, Smoothing, VSSController
+from ..errors import DivergenceError, InfeasibleBoundsError, InputError, VSSWarning
+from ..results import atomic_write_text
+from ..robot import Robot
+from ..simulate import simulate
+from ..trajectory import Trajectory
+from ..uncertainty import Uncertainty
+from .common import (
+    RunSummary,
+    StudySettings,
+    fmt,
+    markdown_table,
+    parse_list,
+    reference_ranges,
+    settings_for,
+    study_trajectory,
+    summarize,
+    write_csv,
+)
+from .compare import rest_layer
+
+#: Step costs within this relative margin of each other are a tie (timing noise) [-].
+COST_NOISE = 0.1
+
+__all__ = [
+    "Candidate",
+    "RecommendConfig",
+    "Recommendation",
+    "measure_step_cost",
+    "run_recommend",
+    "write_recommend",
+]
+
+
+@dataclass(frozen=True)
+class RecommendConfig:
+    """Configuration of :func:`run_recommend`.
+
+    Attributes:
+        dt: sampling period T [s].
+        designs: designs to consider (strings are parsed).
+        smoothings: smoothing laws to consider.
+        budget_fraction: a law fits when its step ≤ this fraction of T [-].
+        slowdown: the target computer is this many times slower than this one [-].
+        tolerance: laws within this relative margin of the best score count as
+            equally good; the cheapest of them is recommended [-].
+        lam: λ [1/s] (None: per robot, capped at 1/(5T)).
+        eta: η [rad/s²] (None: per robot).
+        length: line length [m] (None: per robot).
+        duration: path duration [s].
+        settle: time after the path [s].
+        timing_steps: states per timing pass.
+        timing_repeats: timing passes (each law timed once per pass, interleaved).
+        n_configurations: configurations sampled by the bounds.
+        bound_plants: random plants sampled by the bounds.
+        seed: sampling seed.
+    """
+
+    dt: float
+    designs: tuple[Design, ...] = (Design.FULL, Design.DECOUPLED, Design.SIMPLIFIED)
+    smoothings: tuple[Smoothing, ...] = (Smoothing.SIGN, Smoothing.SAT, Smoothing.BALANCE, Smoothing.CONTI)
+    budget_fraction: float = 0.2
+    slowdown: float = 1.0
+    tolerance: float = 0.1
+    lam: float | None = None
+    eta: float | None = None
+    length: float | None = None
+    duration: float = 1.0
+    settle: float = 0.25
+    timing_steps: int = 200
+    timing_repeats: int = 5
+    n_configurations: int = 200
+    bound_plants: int = 20
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.dt, (int, float)) or not math.isfinite(self.dt) or self.dt <= 0:
+            raise InputError(f"sampling period `dt` must be a finite number > 0 s, got {self.dt!r}")
+        object.__setattr__(self, "designs", parse_list(self.designs, Design.parse, "design"))
+        object.__setattr__(self, "smoothings", parse_list(self.smoothings, Smoothing.parse, "smoothing"))
+        if not 0 < self.budget_fraction <= 1:
+            raise InputError(f"`budget_fraction` must be in (0, 1], got {self.budget_fraction!r}")
+        if not (math.isfinite(self.slowdown) and self.slowdown > 0):
+            raise InputError(f"`slowdown` must be > 0, got {self.slowdown!r}")
+        if not (math.isfinite(self.tolerance) and self.tolerance >= 0):
+            raise InputError(f"`tolerance` must be >= 0, got {self.tolerance!r}")
+        for name in ("timing_steps", "timing_repeats", "n_configurations", "bound_plants"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise InputError(f"`{name}` must be an integer >= 1, got {value!r}")
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One design × smoothing law.
+
+    Attributes:
+        label: ``design/smoothing``.
+        design: the design.
+        smoothing: the smoothing law.
+        step_us: median ``compute()`` on this machine × slowdown [µs] (NaN if not built).
+        status: ``"ranked"``, ``"too slow"``, ``"infeasible"`` or ``"diverged"``.
+        summary: the run's metrics (None when it did not run).
+        score: (max|e|/best) · (TV/best) (NaN when not ranked; 1 is ideal).
+        rank: 1 = best score (0 when not ranked).
+        note: why it was discarded.
+    """
+
+    label: str
+    design: Design
+    smoothing: Smoothing
+    step_us: float
+    status: str
+    summary: RunSummary | None = None
+    score: float = math.nan
+    rank: int = 0
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class Recommendation:
+    """The outcome of :func:`run_recommend`.
+
+    Attributes:
+        robot: the robot's name.
+        uncertainty: Θ.
+        config: the configuration.
+        settings: λ, η, T and the path.
+        trajectory: a description of the path.
+        rho: ρ(C) of the bounds (D2).
+        budget_us: the step budget, budget_fraction × T [µs].
+        candidates: every law, ranked first.
+        choice: the recommended label, or "" when nothing fits.
+        rationale: one paragraph explaining the choice.
+        elapsed_s: wall time [s].
+    """
+
+    robot: str
+    uncertainty: Uncertainty
+    config: RecommendConfig
+    settings: StudySettings
+    trajectory: str
+    rho: float
+    budget_us: float
+    candidates: tuple[Candidate, ...]
+    choice: str
+    rationale: str
+    elapsed_s: float
+
+    def candidate(self, label: str) -> Candidate:
+        """The candidate with ``label``."""
+        for c in self.candidates:
+            if c.label == label:
+                return c
+        raise KeyError(label)
+
+    def table(self) -> str:
+        """A short plain-text table (what ``vss-pin recommend`` prints)."""
+        head = (
+            f"{'law':<22} {'us/step':>8} {'status':<11} {'max|e| mrad':>11} {'TV Nm/s':>9} "
+            f"{'score':>6} {'rank':>4}"
+        )
+        rows = [head, "-" * len(head)]
+        for c in self.candidates:
+            s = c.summary
+            rows.append(
+                f"{c.label + (' *' if c.label == self.choice else ''):<22} {fmt(c.step_us, 3):>8} "
+                f"{c.status:<11} {fmt(1e3 * s.max_error, 3) if s else '':>11} "
+                f"{fmt(s.chattering_tv, 3) if s else '':>9} {fmt(c.score, 3):>6} {c.rank or '':>4}"
+            )
+        return "\n".join(rows)
+
+
+def _controller(
+    nominal: Robot, bounds: Bounds, design: Design, smoothing: Smoothing, s: StudySettings
+) -> VSSController:
+    n = nominal.nv
+    lam, eta = np.full(n, s.lam), np.full(n, s.eta)
+    layer = rest_layer(bounds, design, lam, eta)
+    return VSSController(
+        nominal, bounds, design=design, smoothing=smoothing, lam=lam, eta=eta, dt=s.dt, delta=layer, phi=layer
+    )
+
+
+def measure_step_cost(
+    controllers: dict[str, VSSController], trajectory: Trajectory, dt: float, steps: int, repeats: int
+) -> dict[str, float]:
+    """Median time of one ``compute()`` of each controller on real states [µs].
+
+    The states are the reference at t_k = k T plus 1 mrad and 0.01 rad/s; the
+    calls run in time order from a reset, so z and Φ evolve as in closed loop.
+    One untimed warm-up pass precedes ``repeats`` timed passes, in which the
+    controllers take turns; every call is timed on its own.
+
+    Args:
+        controllers: the controllers by label.
+        trajectory: the path.
+        dt: T [s].
+        steps: states per pass (capped at the path's length).
+        repeats: timed passes.
+    """
+    steps = max(1, min(steps, int(trajectory.duration / dt) + 1))
+    ts = np.arange(steps) * dt
+    refs = [trajectory.sample(t) for t in ts]
+    states = [(np.asarray(r.q) + 1e-3, np.asarray(r.v) + 1e-2) for r in refs]
+    if trajectory.robot.nq != trajectory.robot.nv:  # continuous joints: stay on the manifold
+        dq = np.full(trajectory.robot.nv, 1e-3)
+        states = [(trajectory.robot.integrate(r.q, dq), v) for r, (_, v) in zip(refs, states, strict=True)]
+    times = {k: [] for k in controllers}
+    perf = time.perf_counter
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", VSSWarning)
+        for c in controllers.values():
+            c.reset(states[0][0], states[0][1], ref=refs[0])
+            for t, r, (q, v) in zip(ts, refs, states, strict=True):
+                c.compute(t, q, v, r)
+        for _ in range(repeats):
+            for label, c in controllers.items():
+                c.reset(states[0][0], states[0][1], ref=refs[0])
+                out = times[label]
+                for t, r, (q, v) in zip(ts, refs, states, strict=True):
+                    t0 = perf()
+                    c.compute(t, q, v, r)
+                    out.append(perf() - t0)
+    return {k: float(np.median(v) * 1e6) for k, v in times.items()}
+
+
+def run_recommend(robot: Robot, uncertainty: Uncertainty, config: RecommendConfig) -> Recommendation:
+    """Measure, filter and rank the laws (module docstring) and recommend one.
+
+    Args:
+        robot: the payload-free robot.
+        uncertainty: Θ.
+        config: the configuration (T, budget, ...).
+
+    Returns:
+        The :class:`Recommendation`.
+
+    Raises:
+        InfeasibleBoundsError: no sliding design exists for this Θ (some
+            p_i^min ≤ 0, theory.md C1).
+    """
+    t_start = time.perf_counter()
+    s = settings_for(
+        robot, lam=config.lam, eta=config.eta, dt=config.dt, length=config.length,
+        duration=config.duration, settle=config.settle,
+    )  # fmt: skip
+    traj, traj_desc = study_trajectory(robot, s.length, s.duration)
+    v_max, u_max = reference_ranges(traj, s.eta)
+    bounds = estimate_bounds(
+        robot, uncertainty, v_max=v_max, u_max=u_max, n_configurations=config.n_configurations,
+        n_plants=config.bound_plants, seed=config.seed,
+    )  # fmt: skip
+    nominal = uncertainty.nominal(robot)
+    budget_us = config.budget_fraction * s.dt * 1e6
+    built: dict[str, VSSController] = {}
+    discarded: dict[str, Candidate] = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", VSSWarning)
+        for d in config.designs:
+            for law in config.smoothings:
+                label = f"{d.value}/{law.value}"
+                try:
+                    built[label] = _controller(nominal, bounds, d, law, s)
+                except InfeasibleBoundsError as exc:
+                    note = f"rho(C) = {exc.rho:.3g} >= 1 (theory.md D2)"
+                    discarded[label] = Candidate(label, d, law, math.nan, "infeasible", note=note)
+    cost = measure_step_cost(built, traj, s.dt, config.timing_steps, config.timing_repeats) if built else {}
+    cost = {k: v * config.slowdown for k, v in cost.items()}
+
+    plant = uncertainty.worst_vertex(robot)
+    ran: dict[str, Candidate] = {}
+    for label, c in built.items():
+        d, law = c.design, c.smoothing
+        if cost[label] > budget_us:
+            note = f"{cost[label]:.3g} us > {budget_us:.3g} us ({config.budget_fraction:.0%} of T)"
+            discarded[label] = Candidate(label, d, law, cost[label], "too slow", note=note)
+            continue
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", VSSWarning)
+                run = simulate(plant, c, traj, dt=s.dt, duration=s.duration + s.settle)
+        except DivergenceError as exc:
+            note = f"diverged at t = {exc.t:.3g} s"
+            discarded[label] = Candidate(label, d, law, cost[label], "diverged", note=note)
+            continue
+        ran[label] = Candidate(label, d, law, cost[label], "ranked", summarize(run, s.lam / (2 * math.pi)))
+
+    ranked: list[Candidate] = []
+    if ran:
+        best_e = min(c.summary.max_error for c in ran.values())
+        best_tv = min(c.summary.chattering_tv for c in ran.values())
+        scored = []
+        for c in ran.values():
+            score = (c.summary.max_error / max(best_e, 1e-15)) * (
+                c.summary.chattering_tv / max(best_tv, 1e-15)
+            )
+            scored.append((score, c))
+        scored.sort(key=lambda x: x[0])
+        ranked = [
+            Candidate(c.label, c.design, c.smoothing, c.step_us, "ranked", c.summary, score, i + 1)
+            for i, (score, c) in enumerate(scored)
+        ]
+    choice = ""
+    if ranked:
+        good = [c for c in ranked if c.score <= ranked[0].score * (1.0 + config.tolerance)]
+        cheapest = min(c.step_us for c in good)
+        # costs within COST_NOISE of the cheapest are a tie (timing noise): the best score wins
+        choice = min(
+            (c for c in good if c.step_us <= cheapest * (1.0 + COST_NOISE)), key=lambda c: c.rank
+        ).label
+    order = {"too slow": 0, "diverged": 1, "infeasible": 2}
+    rest = sorted(discarded.values(), key=lambda c: (order[c.status], c.label))
+    candidates = tuple(ranked + rest)
+    rec = Recommendation(
+        robot=robot.name,
+        uncertainty=uncertainty,
+        config=config,
+        settings=s,
+        trajectory=traj_desc,
+        rho=float(bounds.rho),
+        budget_us=budget_us,
+        candidates=candidates,
+        choice=choice,
+        rationale="",
+        elapsed_s=0.0,
+    )
+    return Recommendation(
+        **{**rec.__dict__, "rationale": _rationale(rec), "elapsed_s": time.perf_counter() - t_start}
+    )
+
+
+def _rationale(rec: Recommendation) -> str:
+    s, cfg = rec.settings, rec.config
+    ranked = [c for c in rec.candidates if c.status == "ranked"]
+    slow = [c.label for c in rec.candidates if c.status == "too slow"]
+    infeasible = [c.label for c in rec.candidates if c.status == "infeasible"]
+    diverged = [c.label for c in rec.candidates if c.status == "diverged"]
+    speed = "" if cfg.slowdown == 1 else f" (step costs scaled ×{cfg.slowdown:g} for a slower target)"
+    parts = [
+        f"At T = {s.dt * 1e3:g} ms the budget is {cfg.budget_fraction:.0%} of T = "
+        f"{rec.budget_us:.3g} µs{speed}."
+    ]
+    if slow:
+        parts.append(f"Too slow for it: {', '.join(slow)}.")
+    if infeasible:
+        parts.append(f"Without a guarantee (ρ(C) = {rec.rho:.3g} ≥ 1, D2): {', '.join(infeasible)}.")
+    if diverged:
+        parts.append(f"Diverged on the worst vertex: {', '.join(diverged)}.")
+    if not ranked:
+        parts.append(
+            "No law fits: lengthen T, use a faster computer, or raise the budget fraction; "
+            "the cheapest law is the simplified design (one gravity evaluation per step, F3)."
+        )
+        return " ".join(parts)
+    best = ranked[0]
+    c = rec.candidate(rec.choice)
+    e_best = min(x.summary.max_error for x in ranked)
+    tv_best = min(x.summary.chattering_tv for x in ranked)
+    parts.append(
+        f"Of the {len(ranked)} laws that fit, {best.label} scores best ({best.score:.3g}; ideal 1), "
+        f"with max |e| = {1e3 * best.summary.max_error:.3g} mrad and "
+        f"TV = {best.summary.chattering_tv:.3g} N·m/s "
+        f"(best of all: {1e3 * e_best:.3g} mrad, {tv_best:.3g} N·m/s)."
+    )
+    if c.label != best.label:
+        parts.append(
+            f"{c.label} scores {c.score:.3g}, within {cfg.tolerance:.0%} of it, and costs "
+            f"{c.step_us:.3g} µs per step instead of {best.step_us:.3g} µs (more than "
+            f"{COST_NOISE:.0%} less), so it is recommended: the extra computation buys no measurable "
+            "accuracy or smoothness."
+        )
+    else:
+        parts.append(
+            f"No law within {cfg.tolerance:.0%} of its score is more than {COST_NOISE:.0%} cheaper, "
+            f"so {c.label} is recommended ({c.step_us:.3g} µs per step)."
+        )
+    if c.smoothing in (Smoothing.SIGN, Smoothing.CONTI):
+        parts.append(
+            f"Note that {c.smoothing.value} keeps no boundary layer, so G1/G2 give it no error bound; "
+            "the best law with a layer is "
+            + next((x.label for x in ranked if x.smoothing in (Smoothing.SAT, Smoothing.BALANCE)), "none")
+            + "."
+        )
+    else:
+        held = c.summary.guarantee
+        parts.append(
+            f"Its boundary-layer guarantee G1 {held} on the worst vertex "
+            f"(max |s|/Φ = {c.summary.max_s_over_phi:.3g})."
+        )
+    return " ".join(parts)
+
+
+CSV_HEADER = (
+    "robot", "dt_s", "controller", "step_us", "budget_us", "status", "max_error_rad",
+    "chattering_tv_Nm_per_s", "chattering_hf", "max_s_over_phi", "guarantee", "score", "rank",
+    "recommended", "note",
+)  # fmt: skip
+
+
+MD_HEADER = ("law", "µs/step", "status", "max |e| [mrad]", "TV [N·m/s]", "max |s|/Φ", "score", "rank")
+
+
+def _md_cells(rec: Recommendation, c: Candidate) -> list:
+    x = c.summary
+    return [
+        c.label + (" **(recommended)**" if c.label == rec.choice else ""), c.step_us, c.status,
+        1e3 * x.max_error if x else None, x.chattering_tv if x else None,
+        x.max_s_over_phi if x else None, c.score, c.rank or "",
+    ]  # fmt: skip
+
+
+def recommend_markdown(rec: Recommendation, command: str | None = None) -> str:
+    """The Markdown report (``recommend.md``)."""
+    s = rec.settings
+    lines = [f"# Recommendation for `{rec.robot}` at T = {s.dt * 1e3:g} ms", ""]
+    if command:
+        lines += ["Regenerate with:", "", "```sh", command, "```", ""]
+    lines += [
+        f"- Path: {rec.trajectory}, then {s.settle:g} s at rest; worst vertex of Θ; λ = {s.lam:g} 1/s, "
+        f"η = {s.eta:g} rad/s²; ρ(C) = {rec.rho:.3g}.",
+        f"- Budget: {rec.config.budget_fraction:.0%} of T = {rec.budget_us:.3g} µs per step; "
+        f"wall time {rec.elapsed_s:.1f} s.",
+        "",
+        markdown_table(MD_HEADER, [_md_cells(rec, c) for c in rec.candidates]),
+        "",
+        rec.rationale,
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def write_recommend(rec: Recommendation, out_dir: str | Path, command: str | None = None) -> list[Path]:
+    """Write ``recommend.csv`` and ``recommend.md`` into ``out_dir`` (atomically)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for c in rec.candidates:
+        x = c.summary
+        rows.append(
+            (rec.robot, rec.settings.dt, c.label, c.step_us, rec.budget_us, c.status,
+             x.max_error if x else None, x.chattering_tv if x else None, x.chattering_hf if x else None,
+             x.max_s_over_phi if x else None, x.guarantee if x else "", c.score, c.rank or "",
+             c.label == rec.choice, c.note)
+        )  # fmt: skip
+    return [
+        write_csv(out / "recommend.csv", CSV_HEADER, rows),
+        atomic_write_text(out / "recommend.md", recommend_markdown(rec, command)),
+    ]
