@@ -65,6 +65,7 @@ def __getattr__(name: str) -> Any:
 def __dir__() -> list[str]:
     return __all__
 
+
 class _Package(types.ModuleType):
     """The package's module type: an exported function keeps its name when its submodule loads.
 
