@@ -62,3 +62,17 @@ def test_python_blocks_run_in_order(tmp_path, monkeypatch, capsys):
     assert (tmp_path / "run.npz").is_file()
     assert (tmp_path / "out" / "two_link" / "compare.csv").is_file()
     assert scope["rec"].choice
+
+
+def test_results_commands_parse():
+    text = (USAGE.parent / "results.md").read_text()
+    lines = [
+        line.strip()
+        for block in re.findall(r"```sh\n(.*?)```", text, flags=re.S)
+        for line in block.splitlines()
+        if line.startswith("vss-pin ")
+    ]
+    assert len(lines) >= 18
+    for line in lines:
+        args = parse_args(build_parser(), shlex.split(line)[1:])
+        assert args.command in ("compare", "feasibility") and args.out.startswith(("docs/studies/", "/tmp/"))
