@@ -264,7 +264,9 @@ class RunSummary:
         error_bound: G2's bound max_i 0.736 Φ̄_i/λ_i [rad] (NaN without a layer).
         max_s_over_phi: max over i, t of |s_i|/Φ_i (NaN without a layer).
         chattering_tv: total variation of τ per second, summed over joints [N·m/s].
-        chattering_hf: the largest per-joint fraction of τ's power above the cutoff [-].
+        chattering_hf: the fraction of the torque's power, all joints together (each
+            with its mean removed), above the cutoff [-]. Power-weighted, so that
+            an unloaded joint whose tiny torque is all noise does not dominate.
         effort: RMS over time of the torque norm ‖τ‖ [N·m].
         step_us: median controller step [µs].
     """
@@ -301,7 +303,7 @@ def summarize(run: RunResult, cutoff_hz: float) -> RunSummary:
         error_bound=bound,
         max_s_over_phi=float(m.max_s_over_phi),
         chattering_tv=float(np.sum(m.chattering_tv)),
-        chattering_hf=float(np.max(m.chattering_hf)),
+        chattering_hf=_pooled_hf(run.tau, run.t, cutoff_hz),
         effort=float(np.sqrt(np.mean(np.sum(run.tau**2, axis=1)))),
         step_us=float(np.median(run.step_time) * 1e6),
     )
@@ -320,6 +322,17 @@ def parse_list(values: str | Sequence[Any], parse: Callable[[Any], Any], what: s
     if not out:
         raise InputError(f"at least one {what} is needed")
     return out
+
+
+def _pooled_hf(tau: np.ndarray, t: np.ndarray, cutoff_hz: float) -> float:
+    """Fraction of Σ_i (power of τ_i − mean τ_i) above ``cutoff_hz`` [-] (theory.md H3, pooled)."""
+    if len(t) < 4:
+        return 0.0
+    x = tau - tau.mean(axis=0)
+    spec = np.abs(np.fft.rfft(x, axis=0)) ** 2
+    freqs = np.fft.rfftfreq(len(x), float(t[1] - t[0]))
+    total = float(spec.sum())
+    return float(spec[freqs > cutoff_hz].sum()) / total if total > 0 else 0.0
 
 
 # ---------------------------------------------------------------------------

@@ -642,7 +642,7 @@ def compare_markdown(result: CompareResult, command: str | None = None) -> str:
         lines.append(f"- Bounds: none — {result.bounds_error}.")
     lines += [
         f"- Chattering cutoff λ/2π = {s.lam / (2 * math.pi):.3g} Hz for every controller; "
-        "TV is summed over joints, HF is the worst joint's fraction.",
+        "TV is summed over joints; HF is the fraction of the torque power (all joints pooled) above it.",
         f"- Wall time: {result.elapsed_s:.1f} s.",
         "",
         "Errors in mrad, of the worst joint (max over joints of max_t |e_i| and of RMS_t e_i); "
