@@ -8,8 +8,11 @@ where a missing browser fails them.
 from __future__ import annotations
 
 import base64
+import contextlib
+import dataclasses
 import gzip
 import io
+import json
 import os
 import re
 import shutil
@@ -21,6 +24,7 @@ import textwrap
 import threading
 import warnings
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -260,7 +264,8 @@ def test_robot_without_visuals_is_drawn_as_a_stick_figure(arm, tmp_path):
 
 
 def test_camera_frames_the_motion(arm):
-    from vss_pin.viz._meshcat_scene import _camera_basis, build_scene
+    from vss_pin.viz._meshcat_camera import camera_basis
+    from vss_pin.viz._meshcat_scene import build_scene
 
     t, q, q_ref = motion(arm)
     scene = build_scene(arm, t, {"actual": q}, q_ref, fps=30, title=None)
@@ -268,7 +273,7 @@ def test_camera_frames_the_motion(arm):
     direction = (position - target) / np.linalg.norm(position - target)
     # the arm moves in the x-z plane: the camera looks at it face on (from -y)
     assert direction[1] < -0.9
-    right, up = _camera_basis(direction)
+    right, up = camera_basis(direction)
     origins = [a.translations.reshape(-1, 3) for a in scene.actors]
     pts = np.concatenate(origins + [p for _, p, _ in scene.paths])
     rel = pts - position
@@ -421,6 +426,12 @@ class Page:
         self.page.close()
 
 
+def screenshot_path(name: str | None) -> Path | None:
+    """Where to keep a screenshot: ``$VSS_PIN_SCREENSHOTS/<name>`` (e.g. docs/img), else nowhere."""
+    folder = os.environ.get("VSS_PIN_SCREENSHOTS")
+    return Path(folder) / name if folder and name else None
+
+
 def scene_pixels(a: np.ndarray, b: np.ndarray, threshold: float = 0.08) -> np.ndarray:
     """Mask of the 3-D view (UI bar excluded) where two screenshots differ."""
     mask = np.abs(a - b).max(axis=-1) > threshold
@@ -428,11 +439,15 @@ def scene_pixels(a: np.ndarray, b: np.ndarray, threshold: float = 0.08) -> np.nd
     return mask
 
 
-def check_recording(browser, html: Path, t1: float, t2: float) -> None:
+def check_recording(browser, html: Path, t1: float, t2: float, *, save: str | None = None) -> None:
+    """Not blank, the robot drawn and filling the view, and moving between ``t1`` and ``t2`` [s].
+
+    ``save``: file name of the screenshot at ``t1`` under $VSS_PIN_SCREENSHOTS, if that is set.
+    """
     page = Page(browser, html.as_uri())
     try:
         page.do(f"window.vssPlayer.pause(); window.vssPlayer.seek({t1})")
-        a = page.shot()
+        a = page.shot(screenshot_path(save))
         assert a.std() > 0.02, "blank page"
         page.do("window.vss.setVisible('robot', false)")
         background = page.shot()
@@ -577,3 +592,219 @@ def test_serve_prints_the_url_plays_and_exits(browser, tmp_path):
     assert "playing 1.5 s of motion at 2x" in stdout and "viewer stopped" in stdout
     page.page.wait_for_function("document.getElementById('vss-status').textContent === 'server stopped'")
     page.close()
+
+
+# ---------------------------------------------------------------------------
+# End to end: vss-pin simulate -> RunResult.to_html, vss-pin compare --html, vss-pin view
+# ---------------------------------------------------------------------------
+
+
+def run_cli(*argv: str) -> str:
+    """Run ``vss-pin ARGV`` in this process; its standard output (exit status 0 asserted)."""
+    from vss_pin import cli
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        status = cli.main(list(argv))
+    assert status == 0, out.getvalue()
+    return out.getvalue()
+
+
+def page_meta(html: str) -> dict:
+    """The settings a recorded page embeds (title, legend, duration, ...)."""
+    found = re.search(r'<script type="application/json" id="vss-meta">([^<]*)</script>', html)
+    return json.loads(found.group(1))
+
+
+class Pipeline(NamedTuple):
+    """What one `vss-pin simulate --out --html` (or `compare --html`) wrote and printed."""
+
+    npz: Path
+    html: Path
+    stdout: str
+
+
+@pytest.fixture(scope="module")
+def two_link_run(tmp_path_factory) -> Pipeline:
+    """The shipped two-link arm along its default line; --view too, with nobody connecting."""
+    out = tmp_path_factory.mktemp("two_link")
+    stdout = run_cli(
+        "simulate", "--robot", "two_link", "--out", str(out / "run.npz"), "--html", str(out / "run.html"),
+        "--view", "--wait", "0.2", "--port", str(free_port()),
+    )  # fmt: skip
+    return Pipeline(out / "run.npz", out / "run.html", stdout)
+
+
+@pytest.fixture(scope="module")
+def ur5_run(tmp_path_factory) -> Pipeline:
+    """UR5 (example-robot-data, with meshes) under the decoupled design (the full one has rho >= 1)."""
+    out = tmp_path_factory.mktemp("ur5")
+    stdout = run_cli(
+        "simulate", "--robot", "ur5", "--design", "decoupled", "--duration", "1.5", "--settle", "0.3",
+        "--out", str(out / "run.npz"), "--html", str(out / "run.html"),
+    )  # fmt: skip
+    return Pipeline(out / "run.npz", out / "run.html", stdout)
+
+
+@pytest.fixture(scope="module")
+def compare_run(tmp_path_factory) -> Pipeline:
+    """`vss-pin compare` on the two-link arm: three VSS designs and two baselines, one scene."""
+    out = tmp_path_factory.mktemp("compare")
+    stdout = run_cli(
+        "compare", "--robot", "two_link", "--plants", "0", "--configurations", "100", "--bound-plants", "10",
+        "--no-progress", "--out", str(out), "--html", str(out / "compare.html"),
+    )  # fmt: skip
+    return Pipeline(out / "compare.csv", out / "compare.html", stdout)
+
+
+def test_simulate_writes_a_replay_of_the_shipped_two_link_and_offers_the_live_view(two_link_run):
+    html = two_link_run.html.read_text()
+    assert f"wrote {two_link_run.html}" in two_link_run.stdout
+    assert "no browser connected within 0.2 s" in two_link_run.stdout  # --view served, then gave up
+    assert 0.3e6 < len(html) < 3e6
+    assert page_meta(html)["title"] == "two_link: full/balance — vss_pin"
+    cmds = commands(html)
+    robot = vss_pin.load_robot("two_link")
+    clones = [c for c in cmds if c["type"] == "vss_clone" and c["path"].startswith("/meshcat/robot/")]
+    assert len(clones) == robot.visual_model.ngeoms == 8  # its own visuals, not a stick figure
+    run = vss_pin.RunResult.load(two_link_run.npz)
+    assert page_meta(html)["duration"] == pytest.approx(run.t[-1] - run.t[0], abs=1e-6)
+
+
+def test_run_result_finds_its_robot_again_with_meshes(ur5_run, tmp_path):
+    run = vss_pin.RunResult.load(ur5_run.npz)
+    assert run.meta["robot"] == "ur5:plant"
+    robot = run.load_robot()
+    ur5 = vss_pin.load_robot("ur5")
+    assert robot.joint_names == run.meta["joint_names"] and robot.ee_frame == run.meta["ee_frame"]
+    assert robot.visual_model.ngeoms == ur5.visual_model.ngeoms > 0  # meshes found again
+    assert "/meshes/" in robot.visual_model.geometryObjects[0].meshPath
+    # without a robot, to_html draws the same scene as simulate --html did with one
+    again = run.to_html(tmp_path / "again.html", fps=5)
+    kinds = [c["type"] for c in commands(again.read_text())]
+    assert kinds == [c["type"] for c in commands(ur5_run.html.read_text())]
+    # the sliding overlay takes the run's own s and Phi
+    html = run.to_html(tmp_path / "s.html", robot=robot, overlay="sliding", fps=5).read_text()
+    assert page_meta(html)["colorbar"]["max"] == "≥ 1"
+    baseline = dataclasses.replace(run, phi=np.full_like(run.phi, np.nan))
+    with pytest.raises(InputError, match="no boundary layer"):
+        baseline.to_html(tmp_path / "x.html", robot=robot, overlay="sliding")
+    nameless = dataclasses.replace(run, meta={**run.meta, "robot": "nobody", "robot_source": None})
+    with pytest.raises(vss_pin.errors.ResultFileError, match="records no robot"):
+        nameless.to_html(tmp_path / "x.html")
+
+
+def test_compare_html_shows_every_controller_on_one_time_base(compare_run, two_link_run, tmp_path):
+    assert str(compare_run.html) in compare_run.stdout.splitlines()[-1]  # in the "wrote ..." line
+    meta = page_meta(compare_run.html.read_text())
+    labels = ["full/balance", "decoupled/balance", "simplified/balance", "computed-torque", "pd-gravity"]
+    assert [item["label"] for item in meta["legend"][1 : 1 + len(labels)]] == labels
+    assert meta["robots"] == [f"run_{i}" for i in range(len(labels))]
+    # a run that ended early holds its last pose, and the legend says so
+    run = vss_pin.RunResult.load(two_link_run.npz)
+    robot = vss_pin.load_robot("two_link")
+    path = vm.write_compare_html(robot, {"VSS": run, "cut": run.truncate(1001)}, tmp_path / "c.html", fps=10)
+    html = path.read_text()
+    assert [item["label"] for item in page_meta(html)["legend"][1:3]] == ["VSS", "cut (until 1 s)"]
+    tracks = {a["path"]: a["clip"]["tracks"][0] for a in commands(html)[-1]["animations"]}
+    marker = np.frombuffer(tracks["/meshcat/markers/ee_1"]["values"].data, dtype="<f4").reshape(-1, 3)
+    times = np.frombuffer(tracks["/meshcat/markers/ee_1"]["times"].data, dtype="<f4")
+    assert times[-1] == pytest.approx(run.t[-1] - run.t[0])
+    held = marker[times >= 1.0]
+    assert len(held) > 10 and np.all(held == held[0])
+    with pytest.raises(InputError, match="at most 9 runs"):
+        vm.write_compare_html(robot, {str(i): run for i in range(10)}, tmp_path / "x.html")
+
+
+def test_compare_html_refuses_more_controllers_than_colours_before_running(tmp_path, capsys):
+    from vss_pin import cli
+
+    argv = ["compare", "--robot", "two_link", "--smoothing", "sign,sat,balance,conti", "--out", str(tmp_path)]
+    assert cli.main([*argv, "--html", str(tmp_path / "c.html")]) == 2
+    assert "--html shows at most 9 controllers side by side, got 14" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
+
+
+def test_view_cli_gives_up_when_no_browser_connects(two_link_run):
+    stdout = run_cli("view", str(two_link_run.npz), "--wait", "0.2", "--port", str(free_port()))
+    assert "Meshcat viewer of 'two_link' at http://127.0.0.1:" in stdout
+    assert stdout.rstrip().endswith("no browser connected within 0.2 s\nvss_pin: viewer stopped")
+
+
+@pytest.mark.browser
+def test_simulated_two_link_replay_is_drawn_and_moves(browser, two_link_run):
+    check_recording(browser, two_link_run.html, 0.4, 1.6, save="meshcat_two_link.png")
+
+
+@pytest.mark.browser
+def test_simulated_ur5_replay_with_meshes_is_drawn_and_moves(browser, ur5_run):
+    check_recording(browser, ur5_run.html, 0.3, 1.3, save="meshcat_ur5.png")
+
+
+@pytest.mark.browser
+def test_compare_replay_draws_the_controllers_side_by_side(browser, compare_run):
+    check_recording(browser, compare_run.html, 0.4, 1.6, save="meshcat_compare.png")
+
+
+def vss_pin_command() -> list[str]:
+    """The installed ``vss-pin`` script next to this interpreter, or ``python -m vss_pin.cli``."""
+    script = Path(sys.executable).with_name("vss-pin")
+    return [str(script)] if script.is_file() else [sys.executable, "-m", "vss_pin.cli"]
+
+
+@pytest.mark.browser
+def test_vss_pin_view_serves_on_loopback_draws_the_robot_and_stops_on_ctrl_c(browser, two_link_run):
+    import queue
+    import signal
+
+    port = free_port()
+    proc = subprocess.Popen(
+        [*vss_pin_command(), "view", str(two_link_run.npz), "--port", str(port), "--wait", "60", "--loop"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # Ctrl-C, even if we ignore it
+    )  # fmt: skip
+    lines: queue.Queue = queue.Queue()
+    reader = threading.Thread(target=lambda: [lines.put(x) for x in proc.stdout], daemon=True)
+    reader.start()
+    page = None
+    try:
+        printed = ""
+        while "Ctrl-C stops" not in printed:
+            printed += lines.get(timeout=60)
+        url = f"http://127.0.0.1:{port}/"
+        assert f"Meshcat viewer of 'two_link' at {url}" in printed
+        assert listening(port) == [("tcp", "0100007F")]  # 127.0.0.1 only: no 0.0.0.0, no IPv6
+        page = Page(browser, url)
+        page.page.wait_for_function("document.getElementById('vss-status').textContent === 'live'")
+        page.page.wait_for_timeout(400)
+        a = page.shot(screenshot_path("meshcat_live.png"))
+        assert a.std() > 0.02, "blank page"
+        page.do("window.vss.setVisible('robot', false)")
+        robot = scene_pixels(a, page.shot())
+        assert robot.mean() > 0.015, f"robot hardly drawn ({robot.mean():.2%} of the view)"
+        page.do("window.vss.setVisible('robot', true)")
+        moved = 0.0
+        for _ in range(16):  # within one loop of the 2.5 s run (the last 0.5 s hold still)
+            page.page.wait_for_timeout(200)
+            moved = max(moved, scene_pixels(a, page.shot()).mean())
+            if moved > 0.005:
+                break
+        assert moved > 0.005, "the live robot does not move"
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 0
+        page.page.wait_for_function("document.getElementById('vss-status').textContent === 'server stopped'")
+        assert not page.errors, page.errors
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        reader.join(10.0)
+        proc.stdout.close()
+        if page is not None:
+            page.close()
+    while not lines.empty():
+        printed += lines.get()
+    assert "playing 2.5 s of motion at 1x" in printed
+    assert printed.rstrip().endswith("vss_pin: interrupted\nvss_pin: viewer stopped"), printed
+    assert listening(port) == []

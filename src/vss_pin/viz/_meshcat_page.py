@@ -49,6 +49,7 @@ body.vss-noui #meshcat-pane { bottom: 0; }
   display: flex; gap: 10px; align-items: center; padding: 6px 10px;
   background: rgba(24, 28, 36, 0.82); color: #eee; }
 #vss-bar button { min-width: 4.5em; }
+#vss-bar label { white-space: nowrap; }
 #vss-slider { flex: 1; }
 #vss-time { font-variant-numeric: tabular-nums; min-width: 6.5em; }
 #vss-title { opacity: 0.8; white-space: nowrap; overflow: hidden; text-overflow: ellipsis;
@@ -127,6 +128,9 @@ _PLAYER = r"""
         color: new THREE.Color(cmd.color[0], cmd.color[1], cmd.color[2]),
         transparent: opacity < 1.0, opacity: opacity, depthWrite: opacity >= 1.0,
         shininess: 30,
+        // a translucent copy (the ghost) loses to an opaque surface at the same depth: a
+        // robot that tracks its reference exactly keeps its own colours
+        polygonOffset: opacity < 1.0, polygonOffsetFactor: 1.0, polygonOffsetUnits: 4.0,
       });
       obj.traverse((o) => { if (o.isMesh) o.material = material.clone(); });
     }

@@ -10,6 +10,8 @@ or by |s_i| / Φ_i, the sliding variable relative to the boundary layer
   playback controls (play/pause, time slider, speed, loop); it loads nothing
   from the network. :func:`record_comparison_html` shows several runs of the
   same robot (one per controller), side by side or overlaid, one colour each.
+  :func:`write_compare_html` does the same from the :class:`~vss_pin.RunResult`
+  of each controller, on a common time base (``vss-pin compare --html``).
 * :func:`serve` starts a viewer on 127.0.0.1, prints its URL and plays the run
   in real time; :class:`LiveViewer` is the same server for use from code.
 
@@ -32,27 +34,36 @@ import threading
 import time
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..errors import InputError, MissingExtraError, VSSError
 from ..robot import Robot
+from ._meshcat_common import pack, positive
+from ._meshcat_overlay import Overlay
 from ._meshcat_page import render_page
-from ._meshcat_scene import PALETTE, Layout, Overlay, build_scene, pack, positive
+from ._meshcat_scene import PALETTE, Layout, build_scene
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..results import RunResult
 
 __all__ = [
     "DEFAULT_PORT",
+    "MAX_COMPARED_RUNS",
     "Layout",
     "LiveViewer",
     "Overlay",
     "record_comparison_html",
     "record_html",
     "serve",
+    "write_compare_html",
 ]
 
 #: The port :func:`serve` and :class:`LiveViewer` try first (Meshcat's own default).
 DEFAULT_PORT = 7000
+#: How many runs :func:`record_comparison_html` and :func:`write_compare_html` show (one colour each).
+MAX_COMPARED_RUNS = len(PALETTE)
 
 
 # ---------------------------------------------------------------------------
@@ -179,6 +190,60 @@ def record_comparison_html(
     )
     meta = scene.meta(live=False, speed=speed, loop=loop, autoplay=autoplay)
     return _write_atomic(Path(path), render_page(meta, scene.recording()))
+
+
+def write_compare_html(
+    robot: Robot,
+    results: Mapping[str, RunResult],
+    path: str | os.PathLike,
+    *,
+    layout: Layout | str = Layout.OFFSET,
+    fps: float = 30.0,
+    title: str | None = None,
+) -> Path:
+    """Write the runs of several controllers on one robot to one HTML file, side by side.
+
+    The runs are shown on a common time base: the samples of the longest run.
+    The others are sampled there with a zero-order hold, so a run that stopped
+    early (e.g. at a divergence) stays at its last pose, and its legend entry
+    says when it ended. The ghost and the reference path are the longest run's.
+
+    Args:
+        robot: the robot drawn (e.g. the payload-free robot the plants derive from).
+        results: label -> run, e.g. ``CompareResult.runs``; at most 9 runs.
+        path: the HTML file to write, atomically.
+        layout: ``"offset"`` (side by side) or ``"overlay"`` (one base).
+        fps: animation frame rate [1/s].
+        title: page title; default ``"<robot name>: <labels>"``.
+
+    Returns:
+        The path written.
+
+    Raises:
+        InputError: no run, too many runs, or runs that are not of ``robot``.
+        VSSError: the file cannot be written.
+    """
+    if not isinstance(results, Mapping) or not results:
+        raise InputError("`results` must be a non-empty mapping label -> RunResult")
+    if len(results) > MAX_COMPARED_RUNS:
+        raise InputError(
+            f"at most {MAX_COMPARED_RUNS} runs can be shown side by side, got {len(results)}; "
+            "pick fewer controllers (e.g. --designs, --smoothing, --no-baselines)"
+        )
+    base = max(results.values(), key=lambda r: float(r.t[-1] - r.t[0]) if len(r.t) else -1.0)
+    t = np.asarray(base.t, dtype=float)
+    runs = {}
+    for label, run in results.items():
+        if len(run.t) == 0:
+            raise InputError(f"run {label!r} has no samples")
+        k = np.clip(np.searchsorted(run.t, t + 1e-12, side="right") - 1, 0, len(run.t) - 1)
+        ended = float(run.t[-1])
+        name = str(label) if ended >= t[-1] - 1e-9 else f"{label} (until {ended:.3g} s)"
+        runs[name] = np.asarray(run.q)[k]
+    return record_comparison_html(
+        robot, t, runs, q_ref=base.q_ref, path=path, layout=layout, fps=fps,
+        title=title if title is not None else f"{robot.name}: " + " vs ".join(map(str, results)),
+    )  # fmt: skip
 
 
 class LiveViewer:
@@ -436,10 +501,11 @@ def serve(
         error_scale: tracking error drawn fully red [rad].
 
     Raises:
-        InputError: invalid run data, speed or port.
+        InputError: invalid run data, speed, wait or port.
         VSSError: the server could not start.
     """
     speed = positive(speed, "speed")
+    wait = positive(wait, "wait") if wait is not None else None
     viewer = LiveViewer(
         robot, t, q, q_ref=q_ref, port=port, fps=fps, title=title, overlay=overlay, s=s,
         phi=phi, error_scale=error_scale,
