@@ -41,6 +41,11 @@ _EXPORTS = {
     "simulate": "simulate",
     "RunResult": "results",
     "Metrics": "metrics",
+    # sweeps
+    "sweep": "studies.sweep",
+    "SweepCase": "studies.cases",
+    "SweepResult": "studies.sweep",
+    "expand_config": "studies.cases",
     # errors
     "errors": "errors",
     "VSSError": "errors",

@@ -135,6 +135,80 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep_executor(args: argparse.Namespace):
+    """(executor, client) for --scheduler, or (None, None) for the local process pool."""
+    if args.scheduler is None:
+        return None, None
+    if args.workers is not None:
+        raise ConfigError("--workers sets the local pool's size; with --scheduler the cluster's workers run")
+    from .studies.sweep import dask_client
+
+    client = dask_client(args.scheduler)
+    return client.get_executor(), client
+
+
+def _interrupt_on_sigterm():
+    """Treat SIGTERM like Ctrl-C during a sweep (stop cleanly, keep what is done); returns the old handler."""
+    import signal
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    return signal.signal(signal.SIGTERM, handler)
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import signal
+
+    from .studies.sweep import load_config, sweep
+
+    cfg = load_config(args.config)
+    executor, client = _sweep_executor(args)
+    old = _interrupt_on_sigterm()
+    try:
+        result = sweep(
+            cfg.cases, executor=executor, store=args.out, workers=args.workers,
+            progress=not args.no_progress, save_runs=cfg.save_runs, retry_failed=args.retry_failed,
+            summary=cfg.summary, runs_dir=cfg.runs_dir,
+        )  # fmt: skip
+    finally:
+        signal.signal(signal.SIGTERM, old)
+        if client is not None:
+            client.close()
+    print(f"{cfg.name}: {result}")
+    for case_id in result.failed[:10]:
+        print(f"  failed {case_id}: {str(result.records[case_id]['error']).splitlines()[0]}")
+    return 0
+
+
+def _cmd_robustness(args: argparse.Namespace) -> int:
+    import signal
+
+    from .studies.robustness import robustness
+
+    executor, client = _sweep_executor(args)
+    locked = tuple(j for j in args.lock.split(",") if j) or None
+    old = _interrupt_on_sigterm()
+    try:
+        result = robustness(
+            args.robot, args.design, args.plants, smoothing=args.smoothing, out=args.out,
+            executor=executor, workers=args.workers, progress=not args.no_progress,
+            ee_frame=args.ee_frame, locked_joints=locked, armature=args.armature, damping=args.damping,
+            rho_inertia=args.inertia, rho_armature=args.armature_scale, rho_friction=args.friction,
+            payload_range=args.payload, payload_nominal=args.payload_nominal,
+            lam=args.lam, eta=args.eta, dt=args.dt, length=args.length, path_duration=args.duration,
+            settle=args.settle,
+        )  # fmt: skip
+    finally:
+        signal.signal(signal.SIGTERM, old)
+        if client is not None:
+            client.close()
+    print(result.table())
+    if result.figure is not None:
+        print(f"wrote {result.figure} and {result.figure.with_suffix('.txt')}")
+    return 0
+
+
 def _cmd_view(args: argparse.Namespace) -> int:
     from .results import RunResult
     from .robot import load_robot
@@ -284,6 +358,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--view", action="store_true", help="replay the run in a live Meshcat viewer")
     p.add_argument("--speed", type=float, default=1.0, help="replay speed factor")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("sweep", help="run a TOML grid of cases in parallel (resumable)")
+    p.add_argument("config", help="sweep configuration (TOML: [sweep], [case], [grid])")
+    p.add_argument("--out", required=True, help="output directory (cases/<id>.json, summary.csv)")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: cores)")
+    p.add_argument("--scheduler", default=None, help="dask scheduler address, e.g. tcp://HOST:8786")
+    p.add_argument("--retry-failed", action="store_true", help="compute failed cases again")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser("robustness", help="one design on N plants drawn from the uncertainty set")
+    _add_robot_args(p, positional=False)
+    _add_uncertainty_args(p)
+    p.add_argument("--design", default="full", help="full, decoupled or simplified")
+    p.add_argument("--smoothing", default="balance", help="sign, sat, balance or conti")
+    p.add_argument("--plants", type=int, required=True, help="number of plants drawn from the set")
+    p.add_argument("--dt", type=float, default=1e-3, help="sampling period [s]")
+    p.add_argument("--lam", type=float, default=40.0, help="lambda [1/s]")
+    p.add_argument("--eta", type=float, default=40.0, help="eta [rad/s^2]")
+    p.add_argument("--length", type=float, default=0.3, help="length of the Cartesian line [m]")
+    p.add_argument("--duration", type=float, default=2.0, help="duration of the line [s]")
+    p.add_argument("--settle", type=float, default=0.5, help="time simulated after the line [s]")
+    p.add_argument("--out", default=None, help="output directory (cases, summary, histogram figure)")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: cores)")
+    p.add_argument("--scheduler", default=None, help="dask scheduler address, e.g. tcp://HOST:8786")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_robustness)
 
     p = sub.add_parser("view", help="replay a saved run in a live Meshcat viewer on 127.0.0.1")
     p.add_argument("run", help="a .npz file written by `vss-pin simulate --out`")

@@ -11,12 +11,14 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from dataclasses import asdict, dataclass
 from enum import Enum
 
 import numpy as np
 import pinocchio as pin
 
+from . import _sim_kernel as _K
 from .controllers.base import Controller
 from .errors import DivergenceError, InputError, UnknownNameError, as_joint_vector
 from .results import RunResult
@@ -113,46 +115,99 @@ def _validate(plant: Robot, controller: Controller, trajectory: Trajectory, opts
 
 
 class _Plant:
-    """The true plant's forward dynamics with preallocated Data."""
+    """The true plant's forward dynamics and fixed-step integrators, with preallocated work arrays.
+
+    :meth:`advance` integrates one sampling period (``substeps`` steps of size
+    ``h``) and returns new arrays; in between it works in place, on arrays
+    allocated once. The arithmetic between ``pin.aba`` calls runs in compiled
+    kernels (:mod:`vss_pin._sim_kernel`), one call per RK4 stage or Euler step.
+    Where the configuration space is a vector space (nq = nv: revolute and prismatic
+    joints), q ⊕ dq is ``q + dq``, which is exactly what ``pin.integrate``
+    computes there; otherwise ``pin.integrate`` is called. Each arithmetic step
+    is the same IEEE operation, in the same order, as the textbook expressions
+    in the docstrings, so the results do not depend on this bookkeeping.
+    """
 
     def __init__(self, robot: Robot, integrator: Integrator, h: float) -> None:
-        self.model = robot.model
-        self.data = robot.model.createData()
-        self.damping = np.array(robot.model.damping)
+        model = robot.model
+        self.model = model
+        self.data = model.createData()
+        self.damping = np.array(model.damping)
         self.h = h
-        self.step = {
+        self.linear = model.nq == model.nv
+        n = model.nv
+        self._hh = 0.5 * h
+        self._h6s = h / 6.0
+        self._q = np.empty(model.nq)  # state, updated in place over the substeps
+        self._v = np.empty(n)
+        self._qs = np.empty(model.nq)  # stage configuration
+        self._v2, self._v3, self._v4 = np.empty(n), np.empty(n), np.empty(n)
+        self._dq = np.empty(n)
+        self._f = np.empty(n)  # τ − F_v v of a stage
+        self.integrator = integrator
+        self._substep = {
             Integrator.RK4: self._rk4,
             Integrator.SEMI_IMPLICIT: self._semi_implicit,
             Integrator.EULER: self._euler,
         }[integrator]
         self.aba_calls = {Integrator.RK4: 4, Integrator.SEMI_IMPLICIT: 1, Integrator.EULER: 1}[integrator]
+        _K.warm_up()
 
     def accel(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        return pin.aba(self.model, self.data, q, v, tau - self.damping * v)
+        """q̈ = aba(q, v, τ − F_v v) of the true plant (theory.md A1, H1); a new array."""
+        _K.forces(tau, self.damping, v, self._f)
+        return pin.aba(self.model, self.data, q, v, self._f)
 
-    def _rk4(self, q, v, tau):
-        h, m = self.h, self.model
-        a1 = self.accel(q, v, tau)
-        v2 = v + 0.5 * h * a1
-        q2 = pin.integrate(m, q, 0.5 * h * v)
-        a2 = self.accel(q2, v2, tau)
-        v3 = v + 0.5 * h * a2
-        q3 = pin.integrate(m, q, 0.5 * h * v2)
-        a3 = self.accel(q3, v3, tau)
-        v4 = v + h * a3
-        q4 = pin.integrate(m, q, h * v3)
-        a4 = self.accel(q4, v4, tau)
-        q_next = pin.integrate(m, q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
-        v_next = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        return q_next, v_next
+    def advance(
+        self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, substeps: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Integrate ``substeps`` steps of size h under the held torque τ; returns new (q, v)."""
+        self._q[:] = q
+        self._v[:] = v
+        step = self._substep
+        for _ in range(substeps):
+            step(tau)
+        return self._q.copy(), self._v.copy()
 
-    def _semi_implicit(self, q, v, tau):
-        v_next = v + self.h * self.accel(q, v, tau)
-        return pin.integrate(self.model, q, self.h * v_next), v_next
+    def _rk4(self, tau: np.ndarray) -> None:
+        """One classical RK4 step on the manifold; the arithmetic between aba calls in compiled kernels.
 
-    def _euler(self, q, v, tau):
-        a = self.accel(q, v, tau)
-        return pin.integrate(self.model, q, self.h * v), v + self.h * a
+        With a_k = aba(q_k, v_k, τ − F_v v_k): v2 = v + (h/2) a1 at q2 = q ⊕ (h/2) v;
+        v3 = v + (h/2) a2 at q3 = q ⊕ (h/2) v2; v4 = v + h a3 at q4 = q ⊕ h v3; then
+        q ← q ⊕ (h/6)(v + 2 v2 + 2 v3 + v4) and v ← v + (h/6)(a1 + 2 a2 + 2 a3 + a4).
+        """
+        model, data, aba = self.model, self.data, pin.aba
+        q, v, dq, f, qs = self._q, self._v, self._dq, self._f, self._qs
+        v2, v3, v4 = self._v2, self._v3, self._v4
+        damping, linear, hh, h = self.damping, self.linear, self._hh, self.h
+        stage = _K.stage
+        _K.forces(tau, damping, v, f)
+        a1 = aba(model, data, q, v, f)
+        stage(q, v, a1, v, hh, damping, tau, qs, v2, dq, f, linear)
+        a2 = aba(model, data, qs if linear else pin.integrate(model, q, dq), v2, f)
+        stage(q, v, a2, v2, hh, damping, tau, qs, v3, dq, f, linear)
+        a3 = aba(model, data, qs if linear else pin.integrate(model, q, dq), v3, f)
+        stage(q, v, a3, v3, h, damping, tau, qs, v4, dq, f, linear)
+        a4 = aba(model, data, qs if linear else pin.integrate(model, q, dq), v4, f)
+        _K.combine(q, v, v2, v3, v4, a1, a2, a3, a4, self._h6s, dq, linear)
+        if not linear:
+            q[:] = pin.integrate(model, q, dq)
+
+    def _semi_implicit(self, tau: np.ndarray) -> None:
+        """Symplectic Euler: v ← v + h a(q, v); q ← q ⊕ h v (the new v)."""
+        self._euler_step(tau, True)
+
+    def _euler(self, tau: np.ndarray) -> None:
+        """Explicit Euler: q ← q ⊕ h v; v ← v + h a(q, v) (the old q, v)."""
+        self._euler_step(tau, False)
+
+    def _euler_step(self, tau: np.ndarray, symplectic: bool) -> None:
+        model, q, v, f, dq = self.model, self._q, self._v, self._f, self._dq
+        _K.forces(tau, self.damping, v, f)
+        a = pin.aba(model, self.data, q, v, f)
+        _K.euler(q, v, a, self.h, dq, self.linear, symplectic)
+        if not self.linear:
+            q[:] = pin.integrate(model, q, dq)
 
 
 def _quantizer(robot: Robot, counts: int | None):
@@ -262,8 +317,10 @@ def simulate(
     quantize = _quantizer(plant, opts.encoder_counts)
     rng = np.random.default_rng(opts.seed)
     # delay_steps old samples queued: append the current one, pop the oldest (0: no delay)
-    history_q = [q.copy()] * opts.delay_steps
-    history_v = [v.copy()] * opts.delay_steps
+    history_q = deque([q.copy()] * opts.delay_steps)
+    history_v = deque([v.copy()] * opts.delay_steps)
+    delayed = opts.delay_steps > 0
+    noisy = opts.velocity_noise > 0
     tau_hold = np.zeros(n)
     if opts.compute_delay:  # the first period holds the static torque that balances gravity
         tau_hold = controller.robot.gravity(q)
@@ -272,43 +329,57 @@ def simulate(
     tel = controller.telemetry
     controller.reset(q, v, 0.0)
     perf = time.perf_counter
+    compute = controller.compute
+    sample = trajectory.sample
+    record = rec.record
+    step_time = rec.step_time
+    rec_e = rec.e
+    model = plant.model
+    difference = pin.difference
+    substeps = opts.substeps
+    dt = opts.dt
+    state_ok = _K.state_ok
+    last = steps - 1
     for i in range(steps):
-        t = i * opts.dt
-        ref = trajectory.sample(t)
-        # measurement (H2): delay, quantization, noise
-        history_q.append(q.copy())
-        history_v.append(v.copy())
-        qm = history_q.pop(0)
-        vm = history_v.pop(0)
+        t = i * dt
+        ref = sample(t)
+        # measurement (H2): delay, quantization, noise; the controller gets its own copies
+        if delayed:
+            history_q.append(q.copy())
+            history_v.append(v.copy())
+            qm = history_q.popleft()
+            vm = history_v.popleft()
+        else:
+            qm = q.copy()
+            vm = v.copy()
         if quantize is not None:
             qm = quantize(qm)
-        if opts.velocity_noise > 0:
+        if noisy:
             vm = vm + rng.normal(0.0, opts.velocity_noise, size=n)
         t0 = perf()
-        tau_cmd = controller.compute(t, qm, vm, ref)
-        rec.step_time[i] = perf() - t0
+        tau_cmd = compute(t, qm, vm, ref)
+        step_time[i] = perf() - t0
         tau_new = tau_cmd if tau_max is None else np.clip(tau_cmd, -tau_max, tau_max)
         if opts.compute_delay:
             tau_applied, tau_hold = tau_hold, tau_new.copy()
         else:
             tau_applied = tau_new
-        rec.record(i, t, q, v, ref, tau_applied, tel)
-        rec.e[i] = pin.difference(plant.model, ref.q, q)  # true error; tel.e is the measured one
-        if i == steps - 1:
+        record(i, t, q, v, ref, tau_applied, tel)
+        rec_e[i] = difference(model, ref.q, q)  # true error; tel.e is the measured one
+        if i == last:
             break
         q_prev, v_prev = q, v
-        for _ in range(opts.substeps):
-            q, v = sim.step(q, v, tau_applied)
-        bad = ~np.isfinite(v) | (np.abs(v) > V_DIVERGED)
-        if np.any(bad) or not np.all(np.isfinite(q)):
+        q, v = sim.advance(q, v, tau_applied, substeps)
+        if not state_ok(q, v, V_DIVERGED):  # compiled test: q finite and every |v_j| <= V_DIVERGED
+            bad = ~np.isfinite(v) | (np.abs(v) > V_DIVERGED)
             j = int(np.flatnonzero(bad)[0]) if np.any(bad) else 0
             partial = rec.truncate(i + 1)
             raise DivergenceError(
-                f"simulation diverged at t = {t + opts.dt:.4g} s on joint {j} "
+                f"simulation diverged at t = {t + dt:.4g} s on joint {j} "
                 f"({plant.joint_names[j]!r}): |v| = {abs(v[j]):.3g} rad/s. Last good state at "
                 f"t = {t:.4g} s is kept in .last_good and .partial. Check the gains (eta, lam), "
                 "the sampling period, and the plant.",
-                t=t + opts.dt,
+                t=t + dt,
                 joint=j,
                 last_good={"t": t, "q": q_prev.copy(), "v": v_prev.copy()},
                 partial=partial,

@@ -1,0 +1,636 @@
+"""Sweep cases and the TOML grid that spans them (issue 6, "Sweeps").
+
+A :class:`SweepCase` fixes everything one closed-loop run depends on: the robot
+and how it is loaded, the uncertainty set Θ and how the bounds are estimated,
+the controller (design, smoothing, λ, η, δ, Φ, T), the path, the true plant
+(a given payload and link scale, or a seed that draws it from Θ), and the
+sensor and integrator options. It is frozen and validated on construction;
+its :attr:`~SweepCase.id` is the hash of its canonical JSON, so the same case
+always has the same id and the same derived noise seed, on any machine.
+
+A sweep configuration is a TOML file::
+
+    [sweep]                 # options of the sweep itself (all optional)
+    name = "table1"
+    save_runs = false       # also store each run as runs/<id>.npz
+    runs_dir = "runs"       # relative to the output directory
+    summary = "summary.csv" # relative to the output directory
+    plants = 0              # shorthand: add plant_seed = 0 .. plants-1 to the grid
+
+    [case]                  # fixed values: any SweepCase field
+    robot = "two_link"
+    lam = 40.0
+
+    [grid]                  # lists: every combination is one case
+    design = ["full", "simplified"]
+    dt = [0.001, 0.003, 0.005]
+    payload = [0.0, 1.5, 3.0]
+
+:func:`expand_config` turns the parsed document into the list of cases;
+:func:`load_config` reads a file (with :mod:`tomllib`; nothing is evaluated and
+nothing is unpickled). Every mistake raises :class:`~vss_pin.errors.ConfigError`
+naming the table, the key, and the valid keys or values.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from difflib import get_close_matches
+from pathlib import Path, PurePosixPath, PureWindowsPath
+from typing import Any
+
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+from ..errors import ConfigError
+
+__all__ = [
+    "CASE_FORMAT",
+    "SweepCase",
+    "SweepConfig",
+    "expand_config",
+    "load_config",
+    "safe_relative_path",
+]
+
+#: Version of the canonical case JSON; part of every case id.
+CASE_FORMAT = 1
+
+_DESIGNS = ("full", "decoupled", "simplified")
+_SMOOTHINGS = ("sign", "sat", "balance", "conti")
+_INTEGRATORS = ("rk4", "semi_implicit", "euler")
+_PATHS = ("line", "quintic")
+
+
+# ---------------------------------------------------------------------------
+# Field validators: each returns the canonical value or raises ConfigError
+# ---------------------------------------------------------------------------
+
+
+def _is_number(x: object) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _number(name: str, x: object, *, lo: float | None = None, lo_open: bool = False, unit: str = "") -> float:
+    u = f" [{unit}]" if unit else ""
+    if not _is_number(x) or not math.isfinite(float(x)):
+        raise ConfigError(f"`{name}` must be a finite number{u}, got {x!r}")
+    v = float(x)
+    if lo is not None and (v <= lo if lo_open else v < lo):
+        raise ConfigError(f"`{name}` must be {'>' if lo_open else '>='} {lo:g}{u}, got {x!r}")
+    return v
+
+
+def _positive(name: str, unit: str = ""):
+    return lambda x: _number(name, x, lo=0.0, lo_open=True, unit=unit)
+
+
+def _nonnegative(name: str, unit: str = ""):
+    return lambda x: _number(name, x, lo=0.0, unit=unit)
+
+
+def _fraction(name: str):
+    def check(x: object) -> float:
+        v = _number(name, x, lo=0.0)
+        if v >= 1.0:
+            raise ConfigError(f"`{name}` is a relative uncertainty and must be in [0, 1), got {x!r}")
+        return v
+
+    return check
+
+
+def _optional(check):
+    return lambda x: None if x is None else check(x)
+
+
+def _integer(name: str, *, lo: int = 0):
+    def check(x: object) -> int:
+        if not isinstance(x, int) or isinstance(x, bool):
+            raise ConfigError(f"`{name}` must be an integer >= {lo}, got {x!r}")
+        if x < lo:
+            raise ConfigError(f"`{name}` must be an integer >= {lo}, got {x!r}")
+        return int(x)
+
+    return check
+
+
+def _boolean(name: str):
+    def check(x: object) -> bool:
+        if not isinstance(x, bool):
+            raise ConfigError(f"`{name}` must be true or false, got {x!r}")
+        return x
+
+    return check
+
+
+def _choice(name: str, valid: Sequence[str]):
+    def check(x: object) -> str:
+        if not isinstance(x, str) or x.lower() not in valid:
+            close = get_close_matches(str(x), valid, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ConfigError(f"`{name}` must be one of {', '.join(map(repr, valid))}, got {x!r}{hint}")
+        return x.lower()
+
+    return check
+
+
+def _per_joint(name: str, unit: str):
+    """A positive scalar or a list of positive per-joint values (tuple)."""
+
+    def check(x: object) -> float | tuple[float, ...]:
+        if isinstance(x, (list, tuple)):
+            if not x:
+                raise ConfigError(f"`{name}` must be a number or a non-empty list of numbers [{unit}]")
+            return tuple(_number(f"{name}[{i}]", v, lo=0.0, lo_open=True, unit=unit) for i, v in enumerate(x))
+        return _number(name, x, lo=0.0, lo_open=True, unit=unit)
+
+    return check
+
+
+def _nonnegative_per_joint(name: str, unit: str):
+    def check(x: object) -> float | tuple[float, ...]:
+        if isinstance(x, (list, tuple)):
+            if not x:
+                raise ConfigError(f"`{name}` must be a number or a non-empty list of numbers [{unit}]")
+            return tuple(_number(f"{name}[{i}]", v, lo=0.0, unit=unit) for i, v in enumerate(x))
+        return _number(name, x, lo=0.0, unit=unit)
+
+    return check
+
+
+def _robot(x: object) -> str:
+    if not isinstance(x, str) or not x.strip():
+        raise ConfigError(f"`robot` must be a robot name (e.g. 'two_link', 'ur5') or a URDF path, got {x!r}")
+    return x
+
+
+def _ee_frame(x: object) -> str | None:
+    if x is None:
+        return None
+    if not isinstance(x, str) or not x:
+        raise ConfigError(f"`ee_frame` must be a frame name, got {x!r}")
+    return x
+
+
+def _locked(x: object) -> tuple[str, ...] | None:
+    if x is None:
+        return None
+    if not isinstance(x, (list, tuple)) or not all(isinstance(j, str) and j for j in x):
+        raise ConfigError(f"`locked_joints` must be a list of joint names, got {x!r}")
+    return tuple(x)
+
+
+def _payload_range(x: object) -> tuple[float, float]:
+    if not isinstance(x, (list, tuple)) or len(x) != 2:
+        raise ConfigError(f"`payload_range` must be a [min, max] pair of masses [kg], got {x!r}")
+    lo = _number("payload_range[0]", x[0], lo=0.0, unit="kg")
+    hi = _number("payload_range[1]", x[1], lo=0.0, unit="kg")
+    if lo > hi:
+        raise ConfigError(f"`payload_range` has min {lo} kg > max {hi} kg; swap them")
+    return (lo, hi)
+
+
+def _torque_limit(x: object) -> float | str | None:
+    if x is None:
+        return None
+    if x == "urdf":
+        return "urdf"
+    return _number("torque_limit", x, lo=0.0, lo_open=True, unit="N m")
+
+
+def _seed(name: str):
+    def check(x: object) -> int | None:
+        if x is None:
+            return None
+        if not isinstance(x, int) or isinstance(x, bool) or not 0 <= x < 2**63:
+            raise ConfigError(f"`{name}` must be an integer in [0, 2**63), got {x!r}")
+        return int(x)
+
+    return check
+
+
+#: field name → validator (canonicalising: ints become floats where a float is meant,
+#: lists become tuples, names become lower case).
+_VALIDATORS: dict[str, Any] = {
+    # robot
+    "robot": _robot,
+    "ee_frame": _ee_frame,
+    "locked_joints": _locked,
+    "armature": _optional(_nonnegative("armature", "kg m^2")),
+    "damping": _optional(_nonnegative("damping", "N m s/rad")),
+    # uncertainty set
+    "rho_inertia": _fraction("rho_inertia"),
+    "rho_armature": _fraction("rho_armature"),
+    "rho_friction": _fraction("rho_friction"),
+    "payload_range": _payload_range,
+    "payload_nominal": _nonnegative("payload_nominal", "kg"),
+    # bounds
+    "v_max": _optional(_nonnegative("v_max", "rad/s")),
+    "u_max": _optional(_nonnegative("u_max", "rad/s^2")),
+    "bounds_configurations": _integer("bounds_configurations", lo=1),
+    "bounds_plants": _integer("bounds_plants", lo=1),
+    "margin": lambda x: _number("margin", x, lo=1.0),
+    "bounds_seed": _seed("bounds_seed"),
+    # controller
+    "design": _choice("design", _DESIGNS),
+    "smoothing": _choice("smoothing", _SMOOTHINGS),
+    "lam": _per_joint("lam", "1/s"),
+    "eta": _nonnegative_per_joint("eta", "rad/s^2"),
+    "delta": _per_joint("delta", "rad/s"),
+    "phi": _per_joint("phi", "rad/s"),
+    "dt": _positive("dt", "s"),
+    # path
+    "path": _choice("path", _PATHS),
+    "length": _positive("length", "m"),
+    "path_duration": _positive("path_duration", "s"),
+    "accel_fraction": _positive("accel_fraction"),
+    "joint_offset": lambda x: _number("joint_offset", x, unit="rad"),
+    "settle": _nonnegative("settle", "s"),
+    # plant
+    "payload": _optional(_nonnegative("payload", "kg")),
+    "link_scale": _optional(_positive("link_scale")),
+    "plant_seed": _seed("plant_seed"),
+    # simulation and sensors
+    "integrator": _choice("integrator", _INTEGRATORS),
+    "substeps": _integer("substeps", lo=1),
+    "encoder_counts": _optional(_integer("encoder_counts", lo=1)),
+    "velocity_noise": _nonnegative("velocity_noise", "rad/s"),
+    "delay_steps": _integer("delay_steps", lo=0),
+    "compute_delay": _boolean("compute_delay"),
+    "torque_limit": _torque_limit,
+    "noise_seed": _seed("noise_seed"),
+}
+
+
+@dataclass(frozen=True)
+class SweepCase:
+    """One closed-loop run of a sweep, fully specified (frozen, validated).
+
+    Attributes:
+        robot: robot name (``"two_link"``, ``"ur5"``, ...) or URDF path.
+        ee_frame: end-effector frame (None: the robot's default).
+        locked_joints: joints to lock; None: the robot's default (Panda's fingers).
+        armature: reflected rotor inertia J r² on every joint [kg·m²] (None: as loaded).
+        damping: viscous friction on every joint [N·m·s/rad] (None: as loaded).
+        rho_inertia: Θ's link inertia spread ρ_I [-] (theory.md A3).
+        rho_armature: Θ's rotor inertia spread ρ_J [-].
+        rho_friction: Θ's viscous friction spread ρ_F [-].
+        payload_range: Θ's payload interval (m_min, m_max) [kg].
+        payload_nominal: the payload the controller assumes, m̂_p [kg].
+        v_max: velocity range of the bounds [rad/s]; None: 1.5 max|v_d| + 0.1 per joint.
+        u_max: commanded-acceleration range of the simplified bound d [rad/s²];
+            None: 2 max|a_d| + η + 1 per joint.
+        bounds_configurations: configurations sampled by ``estimate_bounds``.
+        bounds_plants: interior plants sampled by ``estimate_bounds``.
+        margin: safety margin μ ≥ 1 of the bounds.
+        bounds_seed: seed of the bounds' sampling.
+        design: ``"full"``, ``"decoupled"`` or ``"simplified"`` (theory.md F).
+        smoothing: ``"sign"``, ``"sat"``, ``"balance"`` or ``"conti"`` (theory.md E).
+        lam: λ [1/s], a scalar or one value per joint.
+        eta: η [rad/s²], a scalar or one value per joint.
+        delta: δ of ``conti`` [rad/s], scalar or per joint.
+        phi: fixed Φ of ``sat`` [rad/s], scalar or per joint.
+        dt: sampling period T [s].
+        path: ``"line"`` (a Cartesian line with a trapezoidal profile,
+            ``CartesianLine.default_for``) or ``"quintic"`` (a joint quintic from
+            ``q_home`` to ``q_home`` + ``joint_offset`` on every joint).
+        length: length of the line [m].
+        path_duration: duration of the path [s].
+        accel_fraction: t_a / T of the line's trapezoidal profile [-].
+        joint_offset: offset of the quintic's goal on every joint [rad].
+        settle: time simulated after the path ends [s].
+        payload: the true plant's payload [kg] (None: the nominal one).
+        link_scale: the true plant's link inertia scale α [-] (None: 1).
+        plant_seed: draw the true plant from Θ with this seed instead
+            (exclusive with ``payload`` and ``link_scale``).
+        integrator: ``"rk4"``, ``"semi_implicit"`` or ``"euler"`` (theory.md H1).
+        substeps: integrator steps per sampling period.
+        encoder_counts: encoder counts per revolution (None: perfect position).
+        velocity_noise: tachometer noise standard deviation [rad/s].
+        delay_steps: measurement delay [samples].
+        compute_delay: apply each torque one sample late.
+        torque_limit: torque saturation [N·m], ``"urdf"``, or None.
+        noise_seed: seed of the measurement noise; None: :attr:`seed`, derived
+            from the case id.
+
+    Raises:
+        ConfigError: a value of the wrong type or out of range, or both a
+            plant seed and a payload/link scale.
+    """
+
+    robot: str = "two_link"
+    ee_frame: str | None = None
+    locked_joints: tuple[str, ...] | None = None
+    armature: float | None = None
+    damping: float | None = None
+    rho_inertia: float = 0.2
+    rho_armature: float = 0.0
+    rho_friction: float = 0.0
+    payload_range: tuple[float, float] = (0.0, 3.0)
+    payload_nominal: float = 1.5
+    v_max: float | None = None
+    u_max: float | None = None
+    bounds_configurations: int = 300
+    bounds_plants: int = 40
+    margin: float = 1.1
+    bounds_seed: int = 0
+    design: str = "full"
+    smoothing: str = "balance"
+    lam: float | tuple[float, ...] = 40.0
+    eta: float | tuple[float, ...] = 40.0
+    delta: float | tuple[float, ...] = 0.1
+    phi: float | tuple[float, ...] = 0.1
+    dt: float = 1e-3
+    path: str = "line"
+    length: float = 0.3
+    path_duration: float = 2.0
+    accel_fraction: float = 0.25
+    joint_offset: float = 0.3
+    settle: float = 0.5
+    payload: float | None = None
+    link_scale: float | None = None
+    plant_seed: int | None = None
+    integrator: str = "rk4"
+    substeps: int = 4
+    encoder_counts: int | None = None
+    velocity_noise: float = 0.0
+    delay_steps: int = 0
+    compute_delay: bool = False
+    torque_limit: float | str | None = None
+    noise_seed: int | None = None
+    _canonical: str = field(default="", init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        for name, check in _VALIDATORS.items():
+            object.__setattr__(self, name, check(getattr(self, name)))
+        if not self.payload_range[0] <= self.payload_nominal <= self.payload_range[1]:
+            raise ConfigError(
+                f"`payload_nominal` = {self.payload_nominal} kg must lie in `payload_range` "
+                f"[{self.payload_range[0]}, {self.payload_range[1]}] kg"
+            )
+        if self.accel_fraction > 0.5:
+            raise ConfigError(f"`accel_fraction` must be in (0, 0.5], got {self.accel_fraction!r}")
+        if self.plant_seed is not None and (self.payload is not None or self.link_scale is not None):
+            raise ConfigError(
+                "give either `plant_seed` (a plant drawn from the uncertainty set) or "
+                "`payload`/`link_scale` (a given plant), not both"
+            )
+        canonical = json.dumps(
+            {"format": CASE_FORMAT, **self.to_dict()}, sort_keys=True, separators=(",", ":"), allow_nan=False
+        )
+        object.__setattr__(self, "_canonical", canonical)
+
+    # ------------------------------------------------------------ identity
+    @property
+    def canonical_json(self) -> str:
+        """The canonical JSON the id is the hash of (sorted keys, no spaces)."""
+        return self._canonical
+
+    @property
+    def id(self) -> str:
+        """A stable 16-hex-digit id: the SHA-256 of :attr:`canonical_json`."""
+        return hashlib.sha256(self._canonical.encode("utf-8")).hexdigest()[:16]
+
+    @property
+    def seed(self) -> int:
+        """A deterministic 63-bit seed derived from the id (the default noise seed)."""
+        digest = hashlib.sha256(b"seed:" + self._canonical.encode("utf-8")).digest()
+        return int.from_bytes(digest[:8], "little") >> 1
+
+    @property
+    def effective_noise_seed(self) -> int:
+        """The seed of the measurement noise: ``noise_seed``, or :attr:`seed`."""
+        return self.seed if self.noise_seed is None else self.noise_seed
+
+    # ------------------------------------------------------- serialisation
+    def to_dict(self) -> dict[str, Any]:
+        """The fields as a JSON-serialisable dict (tuples as lists)."""
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            if f.init:
+                value = getattr(self, f.name)
+                out[f.name] = list(value) if isinstance(value, tuple) else value
+        return out
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], *, where: str = "case") -> SweepCase:
+        """Build a case from a dict of fields (e.g. a stored record), rejecting unknown keys."""
+        _check_keys(data, case_fields(), where)
+        return cls(**dict(data))
+
+    def replace(self, **changes: Any) -> SweepCase:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def label(self) -> str:
+        """A short human-readable description."""
+        plant = (
+            f"plant seed {self.plant_seed}"
+            if self.plant_seed is not None
+            else f"payload {self.payload if self.payload is not None else self.payload_nominal} kg"
+        )
+        return f"{self.robot} {self.design}/{self.smoothing} dt={self.dt * 1e3:g} ms, {plant}"
+
+
+def case_fields() -> tuple[str, ...]:
+    """The names of the fields of :class:`SweepCase`, in order."""
+    return tuple(f.name for f in dataclasses.fields(SweepCase) if f.init)
+
+
+# ---------------------------------------------------------------------------
+# Configuration documents
+# ---------------------------------------------------------------------------
+
+_TABLES = ("sweep", "case", "grid")
+_SWEEP_KEYS = ("name", "save_runs", "runs_dir", "summary", "plants")
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """A parsed sweep configuration.
+
+    Attributes:
+        cases: the expanded cases, in grid order, without duplicates.
+        name: the sweep's name (for reports).
+        save_runs: also store every run as ``<runs_dir>/<id>.npz``.
+        runs_dir: folder of the stored runs, relative to the output directory.
+        summary: the summary table's path, relative to the output directory.
+    """
+
+    cases: tuple[SweepCase, ...]
+    name: str = "sweep"
+    save_runs: bool = False
+    runs_dir: str = "runs"
+    summary: str = "summary.csv"
+
+
+def _check_keys(data: Mapping[str, Any], valid: Sequence[str], where: str) -> None:
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"[{where}] must be a table, got {type(data).__name__}")
+    for key in data:
+        if key not in valid:
+            close = get_close_matches(str(key), valid, n=3, cutoff=0.6)
+            hint = f" Did you mean {', '.join(map(repr, close))}?" if close else ""
+            raise ConfigError(f"unknown key {key!r} in [{where}].{hint} Valid keys: {', '.join(valid)}.")
+
+
+def safe_relative_path(value: object, key: str) -> str:
+    """Check that a path from a configuration stays inside the output directory.
+
+    Args:
+        value: the path as written in the configuration.
+        key: the configuration key, for the message.
+
+    Returns:
+        The path, normalised to forward slashes.
+
+    Raises:
+        ConfigError: not a non-empty string, absolute (POSIX or Windows, or with
+            a drive), or with a ``..`` component.
+    """
+    if not isinstance(value, str) or not value.strip():
+        raise ConfigError(f"`{key}` must be a non-empty relative path, got {value!r}")
+    posix, win = PurePosixPath(value), PureWindowsPath(value)
+    if posix.is_absolute() or win.is_absolute() or win.drive or value.startswith(("/", "\\", "~")):
+        raise ConfigError(
+            f"`{key}` = {value!r} is an absolute path; paths in a sweep configuration are relative "
+            "to the output directory (--out) and cannot leave it"
+        )
+    parts = value.replace("\\", "/").split("/")
+    if ".." in parts:
+        raise ConfigError(
+            f"`{key}` = {value!r} contains '..'; paths in a sweep configuration cannot leave the "
+            "output directory (--out)"
+        )
+    clean = "/".join(p for p in parts if p not in ("", "."))
+    if not clean:
+        raise ConfigError(f"`{key}` = {value!r} names the output directory itself; give a file or folder")
+    return clean
+
+
+def _with_context(where: str, key: str, exc: ConfigError) -> ConfigError:
+    return ConfigError(f"[{where}] {key}: {exc}")
+
+
+def expand_config(doc: Mapping[str, Any]) -> list[SweepCase]:
+    """Expand a parsed sweep configuration into its cases (the grid's cartesian product).
+
+    Args:
+        doc: the TOML document as a dict (see the module docstring): an
+            optional ``[sweep]`` table, fixed values in ``[case]`` and lists in
+            ``[grid]``.
+
+    Returns:
+        The cases in grid order (the grid's keys in :class:`SweepCase` field
+        order, the last varying fastest), duplicates removed.
+
+    Raises:
+        ConfigError: an unknown table or key (the message lists the valid
+            ones), a value of the wrong type or out of range, a key in both
+            ``[case]`` and ``[grid]``, an empty grid list, or an unsafe path.
+    """
+    return list(parse_config(doc).cases)
+
+
+def parse_config(doc: Mapping[str, Any]) -> SweepConfig:
+    """Parse a sweep configuration document into a :class:`SweepConfig` (see :func:`expand_config`)."""
+    _check_keys(doc, _TABLES, "top level")
+    sweep_t = doc.get("sweep", {})
+    case_t = doc.get("case", {})
+    grid_t = doc.get("grid", {})
+    _check_keys(sweep_t, _SWEEP_KEYS, "sweep")
+    fields = case_fields()
+    _check_keys(case_t, fields, "case")
+    _check_keys(grid_t, fields, "grid")
+
+    name = sweep_t.get("name", "sweep")
+    if not isinstance(name, str):
+        raise ConfigError(f"[sweep] name: must be a string, got {name!r}")
+    save_runs = sweep_t.get("save_runs", False)
+    if not isinstance(save_runs, bool):
+        raise ConfigError(f"[sweep] save_runs: must be true or false, got {save_runs!r}")
+    runs_dir = safe_relative_path(sweep_t.get("runs_dir", "runs"), "runs_dir")
+    summary = safe_relative_path(sweep_t.get("summary", "summary.csv"), "summary")
+    if not summary.endswith(".csv"):
+        raise ConfigError(f"[sweep] summary: must be a .csv file name, got {summary!r}")
+    if summary.split("/")[0] == "cases" or runs_dir.split("/")[0] == "cases":
+        raise ConfigError(
+            "[sweep] summary and runs_dir cannot be inside 'cases/', which holds the case files"
+        )
+
+    grid: dict[str, list[Any]] = {}
+    for key, values in grid_t.items():
+        if key in case_t:
+            raise ConfigError(f"`{key}` is given in both [case] and [grid]; keep one")
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"[grid] {key}: must be a non-empty list of values, got {values!r}")
+        grid[key] = values
+    plants = sweep_t.get("plants", 0)
+    if not isinstance(plants, int) or isinstance(plants, bool) or plants < 0:
+        raise ConfigError(f"[sweep] plants: must be an integer >= 0, got {plants!r}")
+    if plants:
+        if "plant_seed" in grid or "plant_seed" in case_t:
+            raise ConfigError("[sweep] plants: give either `plants` or `plant_seed`, not both")
+        grid["plant_seed"] = list(range(plants))
+
+    # validate each value once, with its location, before building the cases
+    base: dict[str, Any] = {}
+    for key, value in case_t.items():
+        try:
+            base[key] = _VALIDATORS[key](value)
+        except ConfigError as exc:
+            raise _with_context("case", key, exc) from None
+    keys = [k for k in fields if k in grid]
+    for key in keys:
+        for i, value in enumerate(grid[key]):
+            try:
+                grid[key][i] = _VALIDATORS[key](value)
+            except ConfigError as exc:
+                raise _with_context("grid", f"{key}[{i}]", exc) from None
+
+    cases: list[SweepCase] = []
+    seen: set[str] = set()
+    for combo in itertools.product(*(grid[k] for k in keys)):
+        values = dict(base, **dict(zip(keys, combo, strict=True)))
+        try:
+            case = SweepCase(**values)
+        except ConfigError as exc:
+            where = ", ".join(f"{k} = {v!r}" for k, v in zip(keys, combo, strict=True)) or "[case]"
+            raise ConfigError(f"case with {where}: {exc}") from None
+        if case.id not in seen:
+            seen.add(case.id)
+            cases.append(case)
+    return SweepConfig(tuple(cases), name=name, save_runs=save_runs, runs_dir=runs_dir, summary=summary)
+
+
+def load_config(path: str | os.PathLike) -> SweepConfig:
+    """Read and parse a sweep configuration file (TOML, read with :mod:`tomllib`).
+
+    Raises:
+        ConfigError: the file is missing or not valid TOML, or any error of
+            :func:`expand_config`; the message names the file.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"cannot read sweep configuration {path}: {exc.strerror or exc}") from exc
+    except UnicodeDecodeError as exc:  # found by tests/test_fuzz.py: it escaped as a traceback
+        raise ConfigError(f"{path} is not valid TOML: not UTF-8 ({exc.reason} at byte {exc.start})") from exc
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path} is not valid TOML: {exc}") from exc
+    try:
+        return parse_config(doc)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None

@@ -1,0 +1,477 @@
+"""Sweeps: config expansion and errors, determinism across executors, resumption, failures, dask."""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+
+import vss_pin
+from vss_pin.cli import main
+from vss_pin.errors import ConfigError, MissingExtraError, VSSError, VSSWarning
+from vss_pin.results import RunResult
+from vss_pin.studies.cases import SweepCase, expand_config, load_config, parse_config
+from vss_pin.studies.store import SweepStore
+from vss_pin.studies.sweep import dask_client, run_config, sweep
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover
+    import tomli as tomllib
+
+# tiny cases: two_link, a short line, T = 5 ms, light bounds sampling
+SMALL = """
+[sweep]
+name = "small"
+
+[case]
+robot = "two_link"
+length = 0.2
+path_duration = 0.6
+settle = 0.1
+dt = 0.005
+bounds_configurations = 60
+bounds_plants = 10
+
+[grid]
+design = ["full", "decoupled", "simplified"]
+smoothing = ["balance", "conti"]
+payload = [0.0, 3.0]
+"""
+
+# longer cases (T = 1-2 ms, ~1 s each of simulated time) so that a kill lands mid-sweep
+KILL = """
+[sweep]
+name = "kill"
+
+[case]
+robot = "two_link"
+length = 0.2
+path_duration = 1.0
+settle = 0.2
+bounds_configurations = 60
+bounds_plants = 10
+
+[grid]
+design = ["full", "simplified"]
+dt = [0.001, 0.002]
+payload = [0.0, 1.0, 2.0, 3.0]
+smoothing = ["balance"]
+"""
+
+CI = os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
+HAVE_DASK = importlib.util.find_spec("distributed") is not None
+requires_dask = pytest.mark.skipif(
+    not HAVE_DASK and not CI,
+    reason="dask.distributed is not installed (pip install 'vss_pin[dask]'); under CI=true this test runs",
+)
+
+
+def _write(tmp_path: Path, name: str, text: str) -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def _deterministic(record: dict) -> dict:
+    return {k: v for k, v in record.items() if k != "timing"}
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    """The SMALL sweep run once on a 2-worker process pool: the reference."""
+    root = tmp_path_factory.mktemp("small")
+    cfg = _write(root, "small.toml", SMALL)
+    cases = load_config(cfg).cases
+    res = sweep(cases, store=root / "ref", workers=2, progress=False)
+    return cfg, cases, res
+
+
+@pytest.fixture(scope="module")
+def kill_reference(tmp_path_factory):
+    """The KILL sweep run to completion without interruption."""
+    root = tmp_path_factory.mktemp("kill")
+    cfg = _write(root, "kill.toml", KILL)
+    cases = load_config(cfg).cases
+    res = sweep(cases, store=root / "ref", workers=2, progress=False)
+    return cfg, cases, res
+
+
+# --------------------------------------------------------------------------- cases and configs
+
+
+def test_expand_config_crosses_the_grid_in_field_order():
+    cases = expand_config(tomllib.loads(SMALL))
+    assert len(cases) == 12
+    assert [(c.design, c.smoothing, c.payload) for c in cases[:3]] == [
+        ("full", "balance", 0.0),
+        ("full", "balance", 3.0),
+        ("full", "conti", 0.0),
+    ]
+    assert all(c.robot == "two_link" and c.dt == 0.005 for c in cases)
+    assert len({c.id for c in cases}) == 12
+
+
+def test_case_id_is_the_hash_of_the_canonical_json_and_seeds_are_stable():
+    a = SweepCase(robot="two_link", lam=40, payload=3)  # ints become floats: same case as 40.0, 3.0
+    b = SweepCase(robot="two_link", lam=40.0, payload=3.0)
+    assert a == b and a.id == b.id and a.seed == b.seed
+    assert a.id == hashlib.sha256(a.canonical_json.encode()).hexdigest()[:16]
+    assert json.loads(a.canonical_json)["lam"] == 40.0
+    c = a.replace(dt=0.002)
+    assert c.id != a.id and c.seed != a.seed
+    assert SweepCase.from_dict(a.to_dict()) == a
+    assert a.effective_noise_seed == a.seed and a.replace(noise_seed=7).effective_noise_seed == 7
+    # duplicates in a grid collapse to one case
+    doc = tomllib.loads(SMALL)
+    doc["grid"]["payload"] = [3.0, 3]
+    assert len(expand_config(doc)) == 6
+
+
+@pytest.mark.parametrize(
+    ("edit", "match"),
+    [
+        (
+            lambda d: d.update(cases={}),
+            r"unknown key 'cases' in \[top level\].*Valid keys: sweep, case, grid",
+        ),
+        (
+            lambda d: d["case"].update(dtt=0.001),
+            r"unknown key 'dtt' in \[case\]\. Did you mean 'dt'.*Valid keys:",
+        ),
+        (
+            lambda d: d["grid"].update(desing=["full"]),
+            r"unknown key 'desing' in \[grid\]\. Did you mean 'design'",
+        ),
+        (lambda d: d["sweep"].update(workers=2), r"unknown key 'workers' in \[sweep\].*Valid keys: name"),
+        (lambda d: d["case"].update(lam="fast"), r"\[case\] lam: `lam` must be a finite number \[1/s\]"),
+        (lambda d: d["case"].update(substeps=2.5), r"`substeps` must be an integer"),
+        (lambda d: d["case"].update(compute_delay=1), r"`compute_delay` must be true or false"),
+        (lambda d: d["grid"].update(lam=[40.0, -1.0]), r"\[grid\] lam\[1\]: `lam` must be > 0"),
+        (lambda d: d["grid"].update(design=["full", "fulll"]), r"`design` must be one of 'full'.*'fulll'"),
+        (lambda d: d["grid"].update(payload=2.0), r"\[grid\] payload: must be a non-empty list"),
+        (lambda d: d["grid"].update(lam=[]), r"\[grid\] lam: must be a non-empty list"),
+        (lambda d: d["grid"].update(robot=["two_link"]), r"`robot` is given in both \[case\] and \[grid\]"),
+        (lambda d: d["case"].update(plant_seed=1), r"either `plant_seed`.*or `payload`/`link_scale`"),
+        (lambda d: d["case"].update(payload_nominal=5.0), r"`payload_nominal` = 5.0 kg must lie in"),
+        (
+            lambda d: d["sweep"].update(summary="../summary.csv"),
+            r"`summary` = '\.\./summary\.csv' contains '\.\.'",
+        ),
+        (lambda d: d["sweep"].update(runs_dir="runs/../../x"), r"contains '\.\.'"),
+        (lambda d: d["sweep"].update(summary="/tmp/summary.csv"), r"is an absolute path"),
+        (lambda d: d["sweep"].update(runs_dir="C:\\runs"), r"is an absolute path"),
+        (lambda d: d["sweep"].update(runs_dir="~/runs"), r"is an absolute path"),
+        (lambda d: d["sweep"].update(summary="cases/s.csv"), r"cannot be inside 'cases/'"),
+    ],
+)
+def test_config_errors_name_the_key(edit, match):
+    doc = tomllib.loads(SMALL)
+    edit(doc)
+    with pytest.raises(ConfigError, match=match):
+        parse_config(doc)
+
+
+def test_example_config_is_valid():
+    cfg = load_config(Path(__file__).parent.parent / "examples" / "sweeps" / "paper_table1.toml")
+    assert cfg.name == "paper-table1" and len(cfg.cases) == 54
+    assert {c.design for c in cfg.cases} == {"full", "simplified"}
+
+
+def test_load_config_errors_name_the_file(tmp_path):
+    bad = _write(tmp_path, "bad.toml", "[grid]\ndt = [0.001,\n")
+    with pytest.raises(ConfigError, match=r"bad\.toml is not valid TOML"):
+        load_config(bad)
+    with pytest.raises(ConfigError, match=r"cannot read sweep configuration"):
+        load_config(tmp_path / "missing.toml")
+    unknown = _write(tmp_path, "unknown.toml", "[case]\nrobott = 'two_link'\n")
+    with pytest.raises(ConfigError, match=r"unknown\.toml: unknown key 'robott' in \[case\]"):
+        load_config(unknown)
+    # the CLI reports it in one line, exit status 2
+    assert main(["sweep", str(unknown), "--out", str(tmp_path / "out")]) == 2
+
+
+def test_store_rejects_paths_outside_the_output_directory(tmp_path):
+    with pytest.raises(ConfigError, match=r"contains '\.\.'"):
+        SweepStore(tmp_path, summary="../s.csv")
+    with pytest.raises(ConfigError, match="absolute path"):
+        sweep([SweepCase()], store=tmp_path, runs_dir="/tmp/runs", progress=False)
+
+
+# --------------------------------------------------------------------------- determinism
+
+
+def test_same_config_gives_bit_identical_results(small, tmp_path):
+    _, cases, ref = small
+    assert len(ref.computed) == 12 and not ref.skipped and not ref.failed
+    again = sweep(cases, store=tmp_path / "again", workers=1, progress=False)
+    assert again.summary_path.read_bytes() == ref.summary_path.read_bytes()
+    for case in cases:
+        assert _deterministic(again.record(case)) == _deterministic(ref.record(case))
+    # one file per case, named by id, holding the metrics
+    files = sorted(p.stem for p in (ref.store / "cases").glob("*.json"))
+    assert files == sorted(c.id for c in cases)
+    rec = json.loads((ref.store / "cases" / f"{cases[0].id}.json").read_text())
+    assert (
+        rec["status"] == "ok" and rec["case"] == cases[0].to_dict() and len(rec["metrics"]["max_error"]) == 2
+    )
+    # bounds are estimated once per worker process (one robot and one set here), not once per case
+    for res in (ref, again):
+        pids = {res.record(c)["timing"]["pid"] for c in cases}
+        estimated = sum(res.record(c)["timing"]["bounds_estimated"] for c in cases)
+        assert 1 <= estimated <= len(pids) < len(cases)
+
+
+def test_summary_lists_the_varying_fields_and_metrics(small):
+    _, cases, ref = small
+    lines = ref.summary_path.read_text().splitlines()
+    header = lines[0].split(",")
+    assert header[:7] == ["id", "status", "robot", "design", "smoothing", "dt", "payload"]
+    assert {"max_error", "max_s_over_phi", "chattering_tv", "rho", "error"} <= set(header)
+    assert len(lines) == 1 + len(cases)
+    assert str(ref).startswith("12 cases: 12 ok, 0 failed")
+
+
+def test_resumed_sweep_recomputes_nothing(small):
+    _, cases, ref = small
+    before = ref.summary_path.read_bytes()
+    res = sweep(cases, store=ref.store, workers=2, progress=False)
+    assert res.computed == () and set(res.skipped) == {c.id for c in cases}
+    assert res.summary_path.read_bytes() == before
+
+
+# --------------------------------------------------------------------------- failures
+
+
+def test_failed_cases_are_recorded_and_do_not_stop_the_sweep(tmp_path):
+    base = SweepCase(robot="two_link", length=0.2, path_duration=0.6, settle=0.1, dt=0.005,
+                     bounds_configurations=60, bounds_plants=10)  # fmt: skip
+    diverges = base.replace(lam=150.0, dt=0.02)  # lam T = 3: the discrete layer dynamics are unstable
+    infeasible = base.replace(rho_inertia=0.5, payload_range=(0.0, 30.0), payload_nominal=15.0)  # rho > 1
+    ok = base.replace(design="simplified", path="quintic", joint_offset=0.2)  # a joint-space path
+    cases = [diverges, ok, infeasible, base]
+    with ThreadPoolExecutor(1) as pool:  # any concurrent.futures.Executor works
+        res = sweep(cases, executor=pool, store=tmp_path, progress=False)
+    assert set(res.ok) == {ok.id, base.id}
+    assert set(res.failed) == {diverges.id, infeasible.id}
+    rec = res.record(diverges)
+    assert rec["status"] == "failed" and rec["error_type"] == "DivergenceError"
+    assert rec["error"].startswith("DivergenceError: simulation diverged at t =")
+    assert any("DiscreteStabilityWarning" in w for w in rec["warnings"])
+    assert res.record(infeasible)["error"].startswith("InfeasibleBoundsError: full design infeasible")
+    summary = res.summary_path.read_text()
+    assert "failed" in summary and "DivergenceError: simulation diverged" in summary
+    # failed cases are results too: not recomputed, unless asked
+    again = sweep(cases, executor=ThreadPoolExecutor(1), store=tmp_path, progress=False)
+    assert again.computed == ()
+    retry = sweep(cases, executor=ThreadPoolExecutor(1), store=tmp_path, progress=False, retry_failed=True)
+    assert set(retry.computed) == {diverges.id, infeasible.id}
+    assert retry.summary_path.read_bytes() == res.summary_path.read_bytes()
+
+
+def test_corrupt_record_is_recomputed_and_runs_can_be_saved(tmp_path):
+    case = SweepCase(robot="two_link", length=0.2, path_duration=0.4, settle=0.1, dt=0.005,
+                     bounds_configurations=60, bounds_plants=10)  # fmt: skip
+    first = sweep([case], executor=ThreadPoolExecutor(1), store=tmp_path, progress=False, save_runs=True)
+    run = RunResult.load(tmp_path / "runs" / f"{case.id}.npz")
+    assert run.metrics.max_error.tolist() == first.record(case)["metrics"]["max_error"]
+    (tmp_path / "cases" / f"{case.id}.json").write_text('{"format": 1, "id": "')  # a torn write
+    (tmp_path / "cases" / f".{case.id}.json.abc.tmp").write_text("partial")  # a stale temporary
+    with pytest.warns(VSSWarning, match="not a readable JSON record"):
+        res = sweep([case], executor=ThreadPoolExecutor(1), store=tmp_path, progress=False)
+    assert res.computed == (case.id,)
+    assert not list((tmp_path / "cases").glob(".*.tmp"))
+    assert _deterministic(res.record(case)) == _deterministic(first.record(case))
+
+
+def test_run_config_uses_the_sweep_options(tmp_path):
+    text = SMALL.replace(
+        'name = "small"', 'name = "small"\nsave_runs = true\nruns_dir = "out/runs"\nsummary = "out/s.csv"'
+    )
+    text = text.replace('design = ["full", "decoupled", "simplified"]', 'design = ["simplified"]')
+    text = text.replace('smoothing = ["balance", "conti"]', 'smoothing = ["balance"]')
+    cfg = _write(tmp_path, "opts.toml", text)
+    res = run_config(cfg, tmp_path / "o", executor=ThreadPoolExecutor(1), progress=False)
+    assert len(res.cases) == 2 and res.summary_path == tmp_path / "o" / "out" / "s.csv"
+    assert sorted(p.stem for p in (tmp_path / "o" / "out" / "runs").glob("*.npz")) == sorted(res.ok)
+
+
+def test_a_second_sweep_on_the_same_directory_is_refused(tmp_path):
+    with SweepStore(tmp_path).session():
+        with pytest.raises(VSSError, match="another sweep is running"):
+            sweep([SweepCase()], executor=ThreadPoolExecutor(1), store=tmp_path, progress=False)
+
+
+def test_top_level_api_is_lazy():
+    assert vss_pin.sweep is sweep and vss_pin.SweepCase is SweepCase
+    assert vss_pin.expand_config is expand_config
+
+
+# --------------------------------------------------------------------------- kill and resume
+
+
+def _records(out: Path) -> dict[str, int]:
+    return (
+        {p.stem: p.stat().st_mtime_ns for p in (out / "cases").glob("*.json")}
+        if (out / "cases").is_dir()
+        else {}
+    )
+
+
+def _start_sweep(cfg: Path, out: Path) -> subprocess.Popen:
+    return subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "vss_pin.cli",
+            "sweep",
+            str(cfg),
+            "--out",
+            str(out),
+            "--workers",
+            "2",
+            "--no-progress",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # its own process group, so that the test can clean up every worker
+    )
+
+
+def _wait_for_records(proc: subprocess.Popen, out: Path, n: int, timeout: float = 120.0) -> None:
+    deadline = time.monotonic() + timeout
+    while len(_records(out)) < n:
+        if proc.poll() is not None:
+            pytest.fail(f"the sweep exited early ({proc.returncode}): {proc.stderr.read()}")
+        if time.monotonic() > deadline:
+            pytest.fail("the sweep wrote no records in time")
+        time.sleep(0.005)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        return True
+    return "\nState:\tZ" not in status  # a zombie has exited
+
+
+def _kill_group(proc: subprocess.Popen) -> None:
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+    proc.wait()
+    for stream in (proc.stdout, proc.stderr):
+        if stream is not None:
+            stream.close()
+
+
+def _check_resume(cases, out: Path, before: dict[str, int], reference) -> None:
+    contents = {i: (out / "cases" / f"{i}.json").read_bytes() for i in before}
+    res = sweep(cases, store=out, workers=2, progress=False)
+    all_ids = {c.id for c in cases}
+    assert set(res.skipped) == set(before)  # every finished case was kept ...
+    assert not set(res.computed) & set(before)  # ... none was computed again ...
+    assert set(res.computed) | set(before) == all_ids  # ... and none was lost
+    assert {i: (out / "cases" / f"{i}.json").read_bytes() for i in before} == contents
+    assert {i: t for i, t in _records(out).items() if i in before} == before
+    assert res.summary_path.read_bytes() == reference.summary_path.read_bytes()
+    for case in cases:
+        assert _deterministic(res.record(case)) == _deterministic(reference.record(case))
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+def test_resume_after_sigkill(kill_reference, tmp_path):
+    cfg, cases, reference = kill_reference
+    out = tmp_path / "out"
+    proc = _start_sweep(cfg, out)
+    try:
+        _wait_for_records(proc, out, 2)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+        before = _records(out)
+        assert 2 <= len(before) < len(cases), "the kill should land mid-sweep"
+        # the orphaned workers notice that the sweep died and exit
+        pids = {json.loads((out / "cases" / f"{i}.json").read_text())["timing"]["pid"] for i in before}
+        deadline = time.monotonic() + 10
+        while any(_alive(p) for p in pids) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not any(_alive(p) for p in pids)
+    finally:
+        _kill_group(proc)
+    _check_resume(cases, out, _records(out), reference)
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+def test_sigint_stops_cleanly_and_resumes(kill_reference, tmp_path):
+    cfg, cases, reference = kill_reference
+    out = tmp_path / "out"
+    proc = _start_sweep(cfg, out)
+    try:
+        _wait_for_records(proc, out, 2)
+        os.kill(proc.pid, signal.SIGINT)
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        _kill_group(proc)
+    assert proc.returncode == 130, stderr
+    assert "interrupted" in stderr and "run the same sweep again to resume" in stderr
+    assert "Traceback" not in stderr
+    before = _records(out)
+    assert 2 <= len(before) < len(cases), "the interrupt should land mid-sweep"
+    # the partial summary lists exactly the finished cases; no temporary file is left
+    rows = (out / "summary.csv").read_text().splitlines()[1:]
+    assert {r.split(",")[0] for r in rows} == set(before)
+    assert not list(out.rglob("*.tmp"))
+    _check_resume(cases, out, before, reference)
+
+
+# --------------------------------------------------------------------------- dask
+
+
+@pytest.mark.dask
+@requires_dask
+def test_dask_local_cluster_gives_the_same_results(small, tmp_path):
+    from dask.distributed import Client, LocalCluster
+
+    _, cases, ref = small
+    cfg = _write(tmp_path, "small.toml", SMALL)
+    with (
+        LocalCluster(
+            n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None, silence_logs=40
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        res = sweep(cases, executor=client.get_executor(), store=tmp_path / "api", progress=False)
+        assert res.summary_path.read_bytes() == ref.summary_path.read_bytes()
+        for case in cases:
+            assert _deterministic(res.record(case)) == _deterministic(ref.record(case))
+        # the CLI's --scheduler path, on the same cluster
+        code = main(["sweep", str(cfg), "--out", str(tmp_path / "cli"), "--scheduler",
+                     cluster.scheduler_address, "--no-progress"])  # fmt: skip
+        assert code == 0
+        assert (tmp_path / "cli" / "summary.csv").read_bytes() == ref.summary_path.read_bytes()
+
+
+def test_missing_dask_extra_names_the_install_command(monkeypatch, tmp_path, capsys):
+    monkeypatch.setitem(sys.modules, "dask", None)
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)
+    with pytest.raises(MissingExtraError, match=r"pip install 'vss_pin\[dask\]'"):
+        dask_client("tcp://127.0.0.1:8786")
+    cfg = _write(tmp_path, "small.toml", SMALL)
+    assert main(["sweep", str(cfg), "--out", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:1"]) == 2
+    assert "pip install 'vss_pin[dask]'" in capsys.readouterr().err
