@@ -37,6 +37,13 @@ DEFAULT_MARGIN = 1.1
 DEFAULT_V_MAX = 1.0
 #: Default range |u_j| ≤ u_max of commanded accelerations for the simplified d [rad/s²].
 DEFAULT_U_MAX = 5.0
+#: Largest accepted sample counts (configurations, velocities, plants, vertices): beyond them an
+#: estimate would run for days or exhaust memory, so a typo (or a fuzzer) gets an error, not a hang.
+MAX_SAMPLES = {"configurations": 1_000_000, "velocities": 10_000, "plants": 10_000, "vertices": 10_000}
+#: Largest accepted margin μ [-].
+MAX_MARGIN = 100.0
+#: Largest accepted velocity range v_max [rad/s]: the simulator's divergence threshold.
+MAX_V = 1e4
 
 
 def _read_only(value: np.ndarray) -> np.ndarray:
@@ -321,10 +328,19 @@ def _log_interval(lo: np.ndarray, hi: np.ndarray, margin: float) -> tuple[np.nda
     return np.exp(c - w), np.exp(c + w)
 
 
-def _check_positive_int(value: int, name: str) -> int:
+def _check_positive_int(value: int, name: str, maximum: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
         raise InputError(f"`{name}` must be a positive integer, got {value!r}")
+    if maximum is not None and value > maximum:
+        raise InputError(f"`{name}` = {value} is more than the {maximum} samples this estimate accepts")
     return int(value)
+
+
+def _check_seed(seed: object, name: str = "seed") -> int:
+    """A seed for ``numpy.random.default_rng``: an integer >= 0."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"`{name}` must be an integer >= 0, got {seed!r}")
+    return int(seed)
 
 
 def _configurations(
@@ -472,17 +488,30 @@ def estimate_bounds(
         InputError: non-positive sample counts, margin < 1, bad shapes.
     """
     t0 = time.perf_counter()
-    n_configurations = _check_positive_int(n_configurations, "n_configurations")
-    n_velocities = _check_positive_int(n_velocities, "n_velocities")
-    n_plants = _check_positive_int(n_plants, "n_plants")
-    max_vertices = _check_positive_int(max_vertices, "max_vertices")
-    if not isinstance(margin, (int, float)) or not math.isfinite(margin) or margin < 1.0:
-        raise InputError(f"`margin` must be a finite number >= 1, got {margin!r}")
+    cap = MAX_SAMPLES
+    n_configurations = _check_positive_int(n_configurations, "n_configurations", cap["configurations"])
+    n_velocities = _check_positive_int(n_velocities, "n_velocities", cap["velocities"])
+    n_plants = _check_positive_int(n_plants, "n_plants", cap["plants"])
+    max_vertices = _check_positive_int(max_vertices, "max_vertices", cap["vertices"])
+    if (
+        isinstance(margin, bool)
+        or not isinstance(margin, (int, float))
+        or not math.isfinite(margin)
+        or not 1.0 <= margin <= MAX_MARGIN
+    ):
+        big = f" (at most {MAX_MARGIN:g})" if isinstance(margin, (int, float)) and margin > MAX_MARGIN else ""
+        raise InputError(f"`margin` must be a finite number >= 1, got {margin!r}{big}")
+    seed = _check_seed(seed)
     n = robot.nv
     vmax = as_joint_vector(v_max, n, "v_max", unit="rad/s")
     umax = as_joint_vector(u_max, n, "u_max", unit="rad/s^2")
     if np.any(vmax < 0) or np.any(umax < 0):
         raise InputError("`v_max` and `u_max` must be >= 0")
+    if np.any(vmax > MAX_V):
+        raise InputError(
+            f"`v_max` = {np.max(vmax):.3g} rad/s is beyond {MAX_V:g} rad/s, where simulate() declares "
+            "divergence; give the joint speeds the task needs"
+        )
     rng = np.random.default_rng(seed)
     qs, workspace = _configurations(robot, rng, n_configurations, configurations)
 
@@ -520,19 +549,33 @@ def estimate_bounds(
 
     _check_control_direction(robot, uncertainty, p_lo, qs, margin)
 
-    p_min, p_max = _log_interval(p_lo, p_hi, margin)
-    G = 1.0 / np.sqrt(p_min * p_max)
-    beta = np.sqrt(p_max / p_min)
-    Delta = margin * delta
-    D = Delta * G[None, :]
-    F = margin * F
-    rho = float(np.max(np.abs(np.linalg.eigvals(beta[:, None] * D)))) if n > 1 else 0.0
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # non-finite results raise below
+        p_min, p_max = _log_interval(p_lo, p_hi, margin)
+        G = 1.0 / np.sqrt(p_min * p_max)
+        beta = np.sqrt(p_max / p_min)
+        Delta = margin * delta
+        D = Delta * G[None, :]
+        F = margin * F
+        C1 = beta[:, None] * D
+        rho = float(np.max(np.abs(np.linalg.eigvals(C1)))) if n > 1 and np.all(np.isfinite(C1)) else 0.0
+        if not np.all(np.isfinite(C1)):
+            rho = math.inf
 
-    b_min, b_max = _log_interval(b_lo, b_hi, margin)
-    m_hat = 1.0 / np.sqrt(b_min * b_max)
-    beta_s = np.sqrt(b_max / b_min)
-    coupling = (abs_minv * off[None]) @ (m_hat * umax)  # Σ_{j≠i} |M⁻¹_ij| m̂_j u_max,j
-    d = margin * (coupling[:, None, :] + np.einsum("cij,ckj->cki", abs_minv, W)).max(axis=(0, 1))
+        b_min, b_max = _log_interval(b_lo, b_hi, margin)
+        m_hat = 1.0 / np.sqrt(b_min * b_max)
+        beta_s = np.sqrt(b_max / b_min)
+        coupling = (abs_minv * off[None]) @ (m_hat * umax)  # Σ_{j≠i} |M⁻¹_ij| m̂_j u_max,j
+        d = margin * (coupling[:, None, :] + np.einsum("cij,ckj->cki", abs_minv, W)).max(axis=(0, 1))
+
+    values = {"G": G, "beta": beta, "Delta": Delta, "F": F, "rho": rho, "m_hat": m_hat,
+              "beta_simplified": beta_s, "d": d}  # fmt: skip
+    bad = [k for k, x in values.items() if not np.all(np.isfinite(x))]
+    if bad:  # an overflow: absurd inputs (u_max, armature, inertias ~1e308), never a silent inf
+        raise InputError(
+            f"the bounds {', '.join(bad)} of {robot.name!r} are not finite (overflow): check u_max "
+            f"(max {np.max(umax, initial=0.0):.3g} rad/s^2), v_max, the margin and the robot's inertias "
+            "and armature, which must be physical magnitudes"
+        )
 
     info = BoundsInfo(
         n_configurations=len(qs),
@@ -602,9 +645,9 @@ def _verify(
     seed: int | None,
     configurations: np.ndarray | None,
 ) -> Verification:
-    n = _check_positive_int(n, "n")
-    n_plants = _check_positive_int(n_plants, "n_plants")
-    vseed = b.info.seed + 1 if seed is None else int(seed)
+    n = _check_positive_int(n, "n", MAX_SAMPLES["configurations"])
+    n_plants = _check_positive_int(n_plants, "n_plants", MAX_SAMPLES["plants"])
+    vseed = b.info.seed + 1 if seed is None else _check_seed(seed)
     rng = np.random.default_rng([vseed, 0x5EED])
     qs, _ = _configurations(robot, rng, n, configurations)
     nv = robot.nv
@@ -652,9 +695,13 @@ def _verify(
     for key, label in _CHECK_NAMES.items():
         arr = np.concatenate([r.reshape(len(r), -1) for r in ratios[key]])
         worst = arr.max(axis=1)
-        checks.append(QuantityCheck(label, float(np.mean(worst > 1.0)), float(worst.max())))
+        # a ratio within rounding of 1 holds: with Θ = {θ̂}, β = G P_ii = 1 ± 2e-16 gave "100 % violated"
+        checks.append(QuantityCheck(label, float(np.mean(worst > 1.0 + _ROUNDING)), float(worst.max())))
     return Verification(n_samples=len(qs) * n_plants, checks=tuple(checks), seed=vseed)
 
+
+#: Relative rounding allowed by :meth:`Bounds.verify` before a ratio counts as a violation.
+_ROUNDING = 1e-12
 
 _CHECK_NAMES = {
     "gp": "G_i P_ii in [1/beta_i, beta_i] (C1)",

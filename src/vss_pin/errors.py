@@ -14,7 +14,24 @@ import numpy as np
 
 
 class VSSError(Exception):
-    """Root of every error raised by vss_pin."""
+    """Root of every error raised by vss_pin.
+
+    Every subclass pickles with its data (a worker process of a study or a sweep
+    raises it, the parent re-raises it): the default pickling calls
+    ``cls(*args)``, which fails for the subclasses with keyword-only data
+    (``DivergenceError(message, t=..., joint=...)``).
+    """
+
+    def __reduce__(self):
+        return _rebuild_error, (type(self), self.args, dict(self.__dict__))
+
+
+def _rebuild_error(cls: type[VSSError], args: tuple, state: dict) -> VSSError:
+    """Unpickle a :class:`VSSError` without calling its ``__init__`` (see ``VSSError.__reduce__``)."""
+    exc = cls.__new__(cls, *args)
+    exc.args = args
+    exc.__dict__.update(state)
+    return exc
 
 
 class VSSWarning(UserWarning):

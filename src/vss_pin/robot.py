@@ -17,6 +17,7 @@ import io
 import math
 import os
 import sys
+import tempfile
 import warnings
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -406,8 +407,8 @@ def read_actuators(path: Path) -> dict[str, ActuatorSpec]:
     ``motor_damping`` and ``joint_damping`` [N·m·s/rad]. See ``urdf/README.md``.
     """
     try:
-        doc = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:  # not UTF-8: found by the fuzzer
         raise RobotLoadError(f"cannot read actuator file {path}: {exc}", source=str(path)) from exc
     out: dict[str, ActuatorSpec] = {}
     joints = doc.get("joints", {})
@@ -440,18 +441,23 @@ def _actuator_file(urdf: Path) -> Path:
 
 def _build_models(
     path: Path, package_dirs: list[str]
-) -> tuple[pin.Model, pin.GeometryModel | None, pin.GeometryModel | None]:
-    """Parse a URDF or MJCF file, wrapping parser failures in RobotLoadError."""
+) -> tuple[pin.Model, pin.GeometryModel | None, pin.GeometryModel | None, dict[str, str]]:
+    """Parse a URDF or MJCF file, wrapping parser failures in RobotLoadError.
+
+    Returns:
+        (model, visual, collision, mimic), with mimic the ``<mimic>`` joints of a URDF
+        ({joint: mimicked joint}, see :func:`_check_urdf_xml`).
+    """
     if not path.exists():
         raise RobotLoadError(f"robot file not found: {path}. Check the path.", source=str(path))
     if not path.is_file():
         raise RobotLoadError(f"robot path {path} is not a file", source=str(path))
     suffix = path.suffix.lower()
-    if suffix not in (".xml", ".mjcf"):
-        _check_urdf_xml(path)
+    mimic = _check_urdf_xml(path) if suffix not in (".xml", ".mjcf") else {}
     captured = io.StringIO()
+    native: list[str] = []
     try:
-        with contextlib.redirect_stderr(captured):
+        with contextlib.redirect_stderr(captured), _native_stderr(native):
             if suffix == ".xml" or suffix == ".mjcf":
                 model = pin.buildModelFromMJCF(str(path))
                 visual = collision = None
@@ -476,21 +482,57 @@ def _build_models(
                         stacklevel=3,
                     )
     except Exception as exc:
+        # urdfdom explains itself on the C stderr ("Error:   Joint [j2] has no known type [x]"),
+        # while the exception only says "does not contain a valid URDF model": give its first reason.
+        why = [ln.split(":", 1)[1].strip() for ln in "".join(native).splitlines() if ln.startswith("Error:")]
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        if why:
+            reason = why[0]
         raise RobotLoadError(
-            f"cannot parse robot file {path}: {reason}. Check that it is valid URDF/MJCF XML.",
+            f"cannot parse robot file {path}: {reason.rstrip('.')}. Check that it is valid URDF/MJCF XML.",
             source=str(path),
         ) from exc
     _check_inertias(model, path)
-    return model, visual, collision
+    return model, visual, collision, mimic
 
 
-def _check_urdf_xml(path: Path) -> None:
+@contextlib.contextmanager
+def _native_stderr(out: list[str]):
+    """Capture what C/C++ code writes to file descriptor 2 (urdfdom's parse errors) into ``out``.
+
+    ``contextlib.redirect_stderr`` only swaps ``sys.stderr``; urdfdom writes to the
+    process's stderr directly, which put several "Error: ... at line N in joint.cpp"
+    lines before the CLI's one-line message. Where fd 2 cannot be redirected, this
+    does nothing.
+    """
+    try:
+        saved = os.dup(2)
+    except OSError:  # pragma: no cover - no fd 2
+        yield
+        return
+    with tempfile.TemporaryFile() as tmp:
+        with contextlib.suppress(Exception):
+            sys.stderr.flush()
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            out.append(tmp.read(1 << 16).decode("utf-8", "replace"))
+
+
+def _check_urdf_xml(path: Path) -> dict[str, str]:
     """Reject malformed XML and non-numeric, non-finite or negative ``<inertial>`` values.
 
     Needed before Pinocchio parses the file: urdfdom drops an ``<inertial>``
     it cannot read (e.g. ``mass value="nan"``) and Pinocchio then builds a
     massless body without raising.
+
+    Returns:
+        The ``<mimic>`` joints, {joint name: the joint it mimics}. Pinocchio's
+        default parse ignores ``<mimic>`` and builds an independent joint.
     """
     import xml.etree.ElementTree as ET
 
@@ -530,6 +572,12 @@ def _check_urdf_xml(path: Path) -> None:
                         raise RobotLoadError(
                             f"{where} is a negative mass; fix its <inertial> element", source=str(path)
                         )
+    mimic = {}
+    for joint in (el for el in root.iter() if local(el.tag) == "joint"):
+        for el in joint:
+            if local(el.tag) == "mimic":
+                mimic[str(joint.get("name"))] = str(el.get("joint"))
+    return mimic
 
 
 def _check_inertias(model: pin.Model, path: Path) -> None:
@@ -636,7 +684,7 @@ def load_robot(
             robot_names(),
             hint="Pass a URDF file path, or one of these names.",
         )
-    model, visual, collision = _build_models(path, dirs)
+    model, visual, collision, mimic = _build_models(path, dirs)
 
     actuators = read_actuators(_actuator_file(path)) if _actuator_file(path).exists() else {}
     for jname, act in actuators.items():
@@ -695,6 +743,15 @@ def load_robot(
             )
         model = model_r
 
+    for jname, leader in mimic.items():  # Pinocchio built it as an independent joint: refuse
+        if model.existJointName(jname):
+            raise RobotLoadError(
+                f"{path}: joint {jname!r} mimics joint {leader!r} (<mimic>), so it is not independently "
+                f"actuated, which vss_pin's controllers assume. Lock it with locked_joints=[{jname!r}, ...] "
+                "(e.g. Panda's fingers), or remove its <mimic> element",
+                source=str(path),
+            )
+
     if model.nv > 0:
         if armature is not None:
             model.armature = as_joint_vector(armature, model.nv, "armature", unit="kg m^2")
@@ -705,7 +762,7 @@ def load_robot(
             if np.any(model.damping < 0):
                 raise InputError(f"`damping` must be >= 0 [N m s/rad], got {model.damping}")
 
-    return Robot(
+    robot = Robot(
         model,
         name=robot_name,
         ee_frame=ee_frame if ee_frame is not None else _default_ee_frame(model),
@@ -715,3 +772,42 @@ def load_robot(
         package_dirs=dirs,
         q_home=q_ref if q_ref is not None and q_ref.shape == (model.nq,) else None,
     )
+    _check_mass_matrix(robot)
+    return robot
+
+
+#: M(q) counts as singular when its smallest eigenvalue is below this fraction of its largest.
+SINGULAR_M = 1e-12
+
+
+def _check_mass_matrix(robot: Robot) -> None:
+    """Reject a robot whose M(q) is not finite or not positive definite (theory.md A1).
+
+    Checked at ``q_home`` and at three seeded random configurations. A joint
+    that moves no inertia (its links massless and inertia-free about its axis,
+    no armature; or a zero joint axis) makes M singular: q̈ = M⁻¹(τ − h) is then
+    undefined, and every bound of theory.md C divides by zero.
+    """
+    rng = np.random.default_rng(0)
+    data = robot.model.createData()
+    for k, q in enumerate([robot.q_home] + [robot.random_configuration(rng) for _ in range(3)]):
+        M = robot.mass_matrix(q, data)
+        where = f"robot {robot.name!r} ({robot.source})"
+        at = "q_home" if k == 0 else "a random configuration"
+        if not np.all(np.isfinite(M)):
+            raise RobotLoadError(
+                f"{where}: the inertia matrix M(q) is not finite at {at}; "
+                "check the <inertial> values (too large?) and the armature",
+                source=robot.source,
+            )
+        w, V = np.linalg.eigh(M)
+        if w[0] <= SINGULAR_M * max(float(w[-1]), 1e-300):
+            j = int(np.argmax(np.abs(V[:, 0])))
+            raise RobotLoadError(
+                f"{where}: the inertia matrix M(q) is singular at {at} "
+                f"(eigenvalues {w[0]:.3g} .. {w[-1]:.3g} kg m^2): joint {robot.joint_names[j]!r} moves no "
+                "inertia (links without mass or inertia about its axis, a zero axis, no armature). "
+                "Give its links an <inertial> element, fix its <axis>, or pass armature=... "
+                "(reflected rotor inertia J r^2 [kg m^2])",
+                source=robot.source,
+            )

@@ -27,6 +27,10 @@ from .trajectory import Trajectory
 
 #: |v| above this is taken as divergence [rad/s].
 V_DIVERGED = 1e4
+#: Most samples a run may hold (its series are preallocated): duration / dt ≤ MAX_STEPS.
+MAX_STEPS = 10_000_000
+#: Most integrator substeps per sampling period.
+MAX_SUBSTEPS = 10_000
 
 
 class Integrator(str, Enum):
@@ -97,21 +101,40 @@ def _validate(plant: Robot, controller: Controller, trajectory: Trajectory, opts
         )
     if not math.isfinite(opts.duration) or opts.duration <= 0:
         raise InputError(f"`duration` must be > 0 s, got {opts.duration}")
+    samples = opts.duration / opts.dt
+    if not math.isfinite(samples) or samples > MAX_STEPS:
+        raise InputError(
+            f"duration / dt = {opts.duration:.3g} s / {opts.dt:.3g} s is {samples:.3g} samples, more than "
+            f"the {MAX_STEPS} a run may hold; shorten the duration or raise dt"
+        )
+    if opts.dt > opts.duration:
+        raise InputError(
+            f"the sampling period dt = {opts.dt:.3g} s is longer than the duration {opts.duration:.3g} s; "
+            "the run would hold a single sample"
+        )
     if abs(controller.dt - opts.dt) > 1e-12:
         raise InputError(
             f"the controller was built for dt = {controller.dt} s but the simulation runs at "
             f"dt = {opts.dt} s; use the same sampling period"
         )
-    if not isinstance(opts.substeps, int) or opts.substeps < 1:
-        raise InputError(f"`substeps` must be an integer >= 1, got {opts.substeps!r}")
+    if not isinstance(opts.substeps, int) or not 1 <= opts.substeps <= MAX_SUBSTEPS:
+        raise InputError(f"`substeps` must be an integer >= 1 (at most {MAX_SUBSTEPS}), got {opts.substeps}")
     if not isinstance(opts.delay_steps, int) or opts.delay_steps < 0:
         raise InputError(f"`delay_steps` must be an integer >= 0 samples, got {opts.delay_steps!r}")
+    if opts.delay_steps > samples:
+        raise InputError(
+            f"`delay_steps` = {opts.delay_steps} samples is longer than the run ({samples:.0f} samples); "
+            "the controller would never see a measurement"
+        )
     if opts.encoder_counts is not None and (
         not isinstance(opts.encoder_counts, int) or opts.encoder_counts < 1
     ):
         raise InputError(f"`encoder_counts` must be a positive integer, got {opts.encoder_counts!r}")
-    if not math.isfinite(opts.velocity_noise) or opts.velocity_noise < 0:
-        raise InputError(f"`velocity_noise` must be >= 0 rad/s, got {opts.velocity_noise}")
+    if not math.isfinite(opts.velocity_noise) or not 0 <= opts.velocity_noise <= V_DIVERGED:
+        raise InputError(
+            f"`velocity_noise` must be >= 0 rad/s (at most {V_DIVERGED:g}, the divergence threshold), "
+            f"got {opts.velocity_noise}"
+        )
 
 
 class _Plant:
@@ -293,6 +316,8 @@ def simulate(
         tau_max = as_joint_vector(torque_limit, n, "torque_limit", unit="N m")
         if np.any(tau_max <= 0):
             raise InputError(f"`torque_limit` must be > 0 N m, got {tau_max}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"`seed` must be an integer >= 0, got {seed!r}")
     opts = SampledDataOptions(
         dt=float(dt),
         duration=float(duration),

@@ -211,9 +211,14 @@ class Uncertainty:
             raise InputError("armature and friction scales must be >= 0")
         model = robot.model.copy()
         for j in range(1, model.njoints):
-            model.inertias[j] = pin.Inertia.FromDynamicParameters(
-                alpha[j - 1] * robot.model.inertias[j].toDynamicParameters()
-            )
+            with np.errstate(over="ignore"):  # an overflow is refused just below
+                pi = alpha[j - 1] * robot.model.inertias[j].toDynamicParameters()
+            if not np.all(np.isfinite(pi)):
+                raise InputError(
+                    f"link scale {alpha[j - 1]:.3g} overflows the inertial parameters of joint "
+                    f"{robot.model.names[j]!r}; use a physical scale (Θ has 1 ± {self.inertia:g})"
+                )
+            model.inertias[j] = pin.Inertia.FromDynamicParameters(pi)
         if params.payload > 0:
             parent, inertia = self.payload_inertia(robot, params.payload)
             model.inertias[parent] = model.inertias[parent] + inertia

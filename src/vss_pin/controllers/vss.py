@@ -151,20 +151,22 @@ class VSSController(Controller):
         }[self.smoothing]
         # constants of the compiled step (rows of P, see _kernel.py)
         P = np.zeros((K.N_P, n))
-        P[K.P_LAM] = self.lam
-        P[K.P_LAM2] = self.lam**2
-        P[K.P_TWO_LAM] = 2.0 * self.lam
-        P[K.P_BETA] = self.beta
-        P[K.P_BETA_M1] = self.beta - 1.0
-        P[K.P_LAM_OVER_BETA] = self.lam / self.beta
-        P[K.P_BASE] = self.beta * (self._F + self.eta)  # β(F + η) or β(d + η)
-        P[K.P_DELTA] = self.delta
-        P[K.P_GAIN] = self._gain_scale
-        P[K.P_DECAY_UP] = np.exp(-self.lam * self.dt)  # D6, Φ ≤ Φ*
-        P[K.P_DECAY_DOWN] = np.exp(-self.lam * self.dt / self.beta**2)  # D6, Φ > Φ*
-        P[K.P_BETA_OVER_LAM] = self.beta / self.lam
-        P[K.P_PHI_MIN] = self.phi_min
-        P[K.P_DAMPING] = self._damping
+        with np.errstate(over="ignore", under="ignore", invalid="ignore"):  # checked just below
+            P[K.P_LAM] = self.lam
+            P[K.P_LAM2] = self.lam**2
+            P[K.P_TWO_LAM] = 2.0 * self.lam
+            P[K.P_BETA] = self.beta
+            P[K.P_BETA_M1] = self.beta - 1.0
+            P[K.P_LAM_OVER_BETA] = self.lam / self.beta
+            P[K.P_BASE] = self.beta * (self._F + self.eta)  # β(F + η) or β(d + η)
+            P[K.P_DELTA] = self.delta
+            P[K.P_GAIN] = self._gain_scale
+            P[K.P_DECAY_UP] = np.exp(-self.lam * self.dt)  # D6, Φ ≤ Φ*
+            P[K.P_DECAY_DOWN] = np.exp(-self.lam * self.dt / self.beta**2)  # D6, Φ > Φ*
+            P[K.P_BETA_OVER_LAM] = self.beta / self.lam
+            P[K.P_PHI_MIN] = self.phi_min
+            P[K.P_DAMPING] = self._damping
+        _check_constants(P)
         self._P = P
         # state and outputs; the telemetry arrays are views of its rows
         self._S = np.zeros((K.N_S, n))
@@ -187,7 +189,8 @@ class VSSController(Controller):
         self._first = True
         self._warned = False
         K.warm_up()
-        self._check_discrete_condition_static()
+        with np.errstate(over="ignore"):  # λT = inf is reported as such
+            self._check_discrete_condition_static()
 
     # ---------------------------------------------------------------- interface
     @property
@@ -325,6 +328,30 @@ class VSSController(Controller):
                     DiscreteStabilityWarning,
                     stacklevel=3,
                 )
+
+
+#: Which inputs each row of the kernel's constants comes from, for the error message.
+_ROW_SOURCES = {
+    K.P_LAM: "lam", K.P_LAM2: "lam (lam^2)", K.P_TWO_LAM: "lam", K.P_BETA: "the bounds' beta",
+    K.P_BETA_M1: "the bounds' beta", K.P_LAM_OVER_BETA: "lam / beta",
+    K.P_BASE: "eta and the bounds' F (or d)",
+    K.P_DELTA: "delta", K.P_GAIN: "the bounds' G (or m_hat)", K.P_DECAY_UP: "lam dt",
+    K.P_DECAY_DOWN: "lam dt / beta^2", K.P_BETA_OVER_LAM: "beta / lam", K.P_PHI_MIN: "phi_min",
+    K.P_DAMPING: "the model's damping",
+}  # fmt: skip
+
+
+def _check_constants(P: np.ndarray) -> None:
+    """Refuse parameters whose derived constants overflow (or λ² underflows to 0): NaN gains otherwise."""
+    bad = [r for r in range(P.shape[0]) if not np.all(np.isfinite(P[r]))]
+    if np.any(P[K.P_LAM2] <= 0.0):
+        bad.append(K.P_LAM2)
+    if bad:
+        names = ", ".join(dict.fromkeys(_ROW_SOURCES[r] for r in bad))
+        raise InputError(
+            f"the controller's constants from {names} are not finite (or lam^2 is 0): the values are "
+            "out of range; use 0 < lam <= 1 / (5 dt) (theory.md D7) and physical eta, delta, phi_min"
+        )
 
 
 def _positive(value, n: int, name: str, unit: str) -> np.ndarray:

@@ -451,6 +451,8 @@ def case_fields() -> tuple[str, ...]:
 # ---------------------------------------------------------------------------
 
 _TABLES = ("sweep", "case", "grid")
+#: Most cases a configuration may span (a larger grid is a typo: expanding it would not finish).
+MAX_CASES = 100_000
 _SWEEP_KEYS = ("name", "save_runs", "runs_dir", "summary", "plants")
 
 
@@ -577,11 +579,19 @@ def parse_config(doc: Mapping[str, Any]) -> SweepConfig:
     plants = sweep_t.get("plants", 0)
     if not isinstance(plants, int) or isinstance(plants, bool) or plants < 0:
         raise ConfigError(f"[sweep] plants: must be an integer >= 0, got {plants!r}")
+    if plants > MAX_CASES:
+        raise ConfigError(f"[sweep] plants: {plants} is more than the {MAX_CASES} cases a sweep may span")
     if plants:
         if "plant_seed" in grid or "plant_seed" in case_t:
             raise ConfigError("[sweep] plants: give either `plants` or `plant_seed`, not both")
         grid["plant_seed"] = list(range(plants))
 
+    total = math.prod(len(v) for v in grid.values())
+    if total > MAX_CASES:  # found by tests/test_fuzz.py: 6 lists of 10 values did not finish
+        raise ConfigError(
+            f"[grid] spans {total:.3g} cases ({' x '.join(str(len(v)) for v in grid.values())}), more than "
+            f"the {MAX_CASES} a sweep may span; split it into several sweeps"
+        )
     # validate each value once, with its location, before building the cases
     base: dict[str, Any] = {}
     for key, value in case_t.items():

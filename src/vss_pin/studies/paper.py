@@ -14,7 +14,21 @@ simulates the paper's two experiments on the geared two-link arm of
   a verdict derived from the CSV files (plus ``path.csv`` and ``step_cost.csv``);
 - ``runs.json``: every run's metrics and the study's set-up;
 - ``replay_table1.html``: a Meshcat replay of one Table 1 case, when
-  :mod:`vss_pin.viz.meshcat` is available.
+  :mod:`vss_pin.viz.meshcat` is available;
+- ``.runs/``: the per-run cache (below).
+
+Interruptions and resuming
+--------------------------
+Each finished run is stored at once in ``DIR/.runs/<key>.npz`` (its per-joint
+numbers and metrics; the runs that feed a figure also keep their time series in
+``<key>.run.npz``), written atomically (a temporary file, then a rename), so a
+file there is always complete. The key hashes everything the run depends on
+(the task, its bounds to the last bit, the sensors, the path, the cache format
+and the vss_pin version). A second ``vss-pin paper`` on the same ``DIR``
+reuses every stored run and computes only the others, so Ctrl-C (SIGINT, which
+stops the worker processes and exits with status 130) or SIGKILL loses at most
+the runs in flight. A damaged cache file is recomputed. Delete ``DIR/.runs``
+to recompute everything.
 
 Set-up (all our choices, documented here and repeated in the outputs)
 ----------------------------------------------------------------------
@@ -91,27 +105,30 @@ Units: angles and errors [rad], s and Φ [rad/s], λ [1/s], η and k
 
 from __future__ import annotations
 
+import hashlib
 import io
 import itertools
 import json
 import math
+import multiprocessing
 import os
+import signal
 import statistics
 import sys
 import time
 import warnings
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
+from .. import __version__
 from ..bounds import Bounds, estimate_bounds
 from ..controllers.vss import VSSController
-from ..errors import InputError, VSSWarning
-from ..results import RunResult, atomic_write_bytes, atomic_write_text
+from ..errors import InputError, ResultFileError, VSSWarning
+from ..results import _READ_ERRORS, RunResult, atomic_write_bytes, atomic_write_text
 from ..robot import Robot, load_robot
 from ..simulate import simulate
 from ..trajectory import CartesianLine
@@ -167,6 +184,9 @@ CHATTER_RATIO = 2.0
 TWICE_RANGE = (1.5, 3.0)
 #: Claim 5: a law is "dearer" when its step cost exceeds the other's by this factor.
 COST_MARGIN = 1.05
+#: The per-run cache, ``DIR/.runs`` (module docstring), and its format version (part of every key).
+RUNS_DIR = ".runs"
+RUN_CACHE_VERSION = 1
 
 
 # ---------------------------------------------------------------------------
@@ -434,6 +454,7 @@ class PaperStudy:
         files: written files by name (``table1.csv``, ``fig11``, ...).
         notes: anything skipped or worth knowing (e.g. no HTML replay).
         runtime_s: wall time of the study [s].
+        cached_runs: the keys of the runs read from ``DIR/.runs`` instead of computed.
     """
 
     out_dir: Path
@@ -448,6 +469,7 @@ class PaperStudy:
     files: dict[str, Path] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
     runtime_s: float = 0.0
+    cached_runs: tuple[str, ...] = ()
 
     def summary(self) -> str:
         """A readable summary: the verdicts, the δ search, files and runtime."""
@@ -1260,24 +1282,129 @@ def _tasks(config: StudyConfig, bounds: dict[str, tuple[Bounds, np.ndarray]]) ->
     return tasks
 
 
-def _run_all(tasks: Sequence[_Task], workers: int, progress: bool) -> dict[str, _Outcome]:
+def _task_key(task: _Task) -> str:
+    """The cache key of a run: a hash of everything its outcome depends on (module docstring)."""
+    b = task.bounds
+    sb = b.simplified
+    doc = {
+        "cache": RUN_CACHE_VERSION, "vss_pin": __version__, "key": task.key, "table": task.table,
+        "design": task.design, "smoothing": task.smoothing, "payload": task.payload, "dt": task.dt,
+        "lam": task.lam, "eta": task.eta, "delta": task.delta, "factor": task.factor,
+        "sensors": asdict(task.sensors), "path": asdict(task.path), "link_scale": task.link_scale,
+        "seed": task.seed, "keep": task.keep, "robot": b.robot_name, "joints": b.joint_names,
+        "uncertainty": asdict(b.uncertainty), "rho": b.rho,
+    }  # fmt: skip
+    h = hashlib.sha256(json.dumps(doc, sort_keys=True, default=repr).encode("utf-8"))
+    for arr in (b.G, b.beta, b.p_min, b.p_max, b.Delta, b.D, b.F, sb.m_hat, sb.beta, sb.b_min, sb.b_max,
+                sb.d, sb.u_max):  # fmt: skip
+        h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
+    return h.hexdigest()[:32]
+
+
+_OUTCOME_ARRAYS = ("max_error", "rms_error", "chattering_tv", "s_over_phi", "saturation", "max_abs_tau")
+
+
+class _RunCache:
+    """The finished runs of a study, one atomically written file each, in ``DIR/.runs``."""
+
+    def __init__(self, out: Path, nv: int) -> None:
+        self.dir = out / RUNS_DIR
+        self.nv = nv
+
+    def _paths(self, task: _Task) -> tuple[Path, Path]:
+        key = _task_key(task)
+        return self.dir / f"{key}.npz", self.dir / f"{key}.run.npz"
+
+    def load(self, task: _Task) -> _Outcome | None:
+        """The stored outcome of ``task``, or None (missing, damaged, or from another task)."""
+        path, run_path = self._paths(task)
+        if not path.is_file():
+            return None
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                arrays = {k: np.array(z[k], dtype=float) for k in _OUTCOME_ARRAYS}
+                info = json.loads(np.array(z["info_json"]).tobytes().decode("utf-8"))
+            if info.get("key") != task.key or any(a.shape != (self.nv,) for a in arrays.values()):
+                return None
+            result = RunResult.load(run_path) if task.keep else None
+            return _Outcome(
+                task=task, metrics=dict(info["metrics"]), warnings=[str(w) for w in info["warnings"]],
+                wall_s=float(info["wall_s"]), result=result, **arrays,
+            )  # fmt: skip
+        except (*_READ_ERRORS, ResultFileError, TypeError, AttributeError, UnicodeDecodeError) as exc:
+            warnings.warn(
+                f"{path}: damaged run cache ({exc}); computing the run again", VSSWarning, stacklevel=2
+            )
+            return None
+
+    def store(self, o: _Outcome) -> None:
+        """Write ``o`` (and its series, for a kept run) atomically; the series first."""
+        path, run_path = self._paths(o.task)
+        if o.result is not None:
+            o.result.save(run_path)
+        buf = io.BytesIO()
+        info = {"key": o.task.key, "metrics": o.metrics, "warnings": o.warnings, "wall_s": o.wall_s}
+        np.savez_compressed(
+            buf, info_json=np.frombuffer(json.dumps(info).encode("utf-8"), dtype=np.uint8),
+            **{k: np.asarray(getattr(o, k), dtype=float) for k in _OUTCOME_ARRAYS},
+        )  # fmt: skip
+        atomic_write_bytes(path, buf.getvalue())
+
+
+def _worker_init() -> None:
+    """Pool workers ignore SIGINT: Ctrl-C reaches the whole process group, and the parent stops them."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _run_all(
+    tasks: Sequence[_Task], workers: int, progress: bool, cache: _RunCache | None = None
+) -> tuple[dict[str, _Outcome], tuple[str, ...]]:
+    """Run (or read from ``cache``) every task; each finished run is stored at once.
+
+    Returns:
+        (outcomes by key, keys read from the cache).
+
+    On Ctrl-C (KeyboardInterrupt) or any error the worker processes are
+    terminated and the exception propagates; the runs finished so far stay in
+    the cache.
+    """
     from tqdm import tqdm
 
     show = progress and sys.stderr.isatty()
     out: dict[str, _Outcome] = {}
-    with tqdm(total=len(tasks), desc="paper runs", unit="run", disable=not show) as bar:
-        if workers <= 1:
-            for t in tasks:
-                out[t.key] = _execute(t)
-                bar.update()
+    cached: list[str] = []
+    todo: list[_Task] = []
+    for t in tasks:
+        o = cache.load(t) if cache is not None else None
+        if o is None:
+            todo.append(t)
         else:
-            with ProcessPoolExecutor(max_workers=workers) as pool:
-                futures = [pool.submit(_execute, t) for t in tasks]
-                for f in as_completed(futures):
-                    o = f.result()
-                    out[o.task.key] = o
-                    bar.update()
-    return out
+            out[t.key] = o
+            cached.append(t.key)
+
+    def finish(o: _Outcome) -> None:
+        if cache is not None:
+            cache.store(o)
+        out[o.task.key] = o
+        bar.update()
+
+    with tqdm(total=len(tasks), initial=len(cached), desc="paper runs", unit="run", disable=not show) as bar:
+        if workers <= 1 or len(todo) <= 1:
+            for t in todo:
+                finish(_execute(t))
+        elif todo:
+            pool = multiprocessing.get_context().Pool(min(workers, len(todo)), initializer=_worker_init)
+            try:
+                for o in pool.imap_unordered(_execute, todo):
+                    finish(o)
+            except BaseException:
+                pool.terminate()  # stop the runs in flight now; the finished ones are stored
+                raise
+            else:
+                pool.close()
+            finally:
+                pool.join()
+    return out, tuple(cached)
 
 
 def _rows(outcomes: Iterable[_Outcome], joints: Sequence[str], attr: str) -> list[TableRow]:
@@ -1323,10 +1450,18 @@ def run_paper_study(
     """
     t_start = time.perf_counter()
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = atomic_write_bytes(out / RUNS_DIR / ".write-test", b"")
+        probe.unlink()
+    except OSError as exc:
+        raise InputError(
+            f"cannot write the study to {str(out)!r}: {exc.strerror or exc}; give --out a writable folder"
+        ) from exc
     config = config or (StudyConfig.quick() if quick else StudyConfig.full())
     workers = max(1, min(int(workers), os.cpu_count() or 1))
     unc = Uncertainty.paper()
+    notes: list[str] = []
     robot, nominal, line = _context(config.path)
     joints = robot.joint_names
     geometry = path_geometry(robot, line)
@@ -1338,7 +1473,11 @@ def run_paper_study(
     }
 
     tasks = _tasks(config, bounds)
-    outcomes = _run_all(tasks, workers, progress)
+    outcomes, cached = _run_all(tasks, workers, progress, _RunCache(out, robot.nv))
+    if cached:
+        notes.append(
+            f"{len(cached)} of {len(tasks)} runs read from {RUNS_DIR}/ (finished by an earlier call)"
+        )
     by_table: dict[str, list[_Outcome]] = {"table1": [], "table3": [], "delta": []}
     for o in outcomes.values():
         by_table[o.task.table].append(o)
@@ -1374,7 +1513,6 @@ def run_paper_study(
 
     # ---- files
     files: dict[str, Path] = {}
-    notes: list[str] = []
     setup = _setup_md(config, geometry, bounds)
     files["table1.csv"] = atomic_write_text(out / "table1.csv", _table_csv(table1, "design"))
     files["table3.csv"] = atomic_write_text(out / "table3.csv", _table_csv(table3, "smoothing"))
@@ -1472,7 +1610,7 @@ def run_paper_study(
                 "lam": t.lam, "eta": t.eta, "delta": t.delta, "delta_factor": t.factor,
                 "sensors": asdict(t.sensors), "metrics": o.metrics, "max_s_over_phi_per_joint": o.s_over_phi,
                 "saturation_fraction": o.saturation, "max_abs_tau": o.max_abs_tau, "warnings": o.warnings,
-                "wall_s": o.wall_s,
+                "wall_s": o.wall_s, "cached": t.key in cached,
             }
         )  # fmt: skip
     doc = {
@@ -1513,5 +1651,5 @@ def run_paper_study(
     return PaperStudy(
         out_dir=out, quick=quick, config=config, table1=tuple(table1), table3=tuple(table3),
         delta_search=search, step_costs=costs, verdicts=verdicts, geometry=geometry, files=files,
-        notes=tuple(notes), runtime_s=time.perf_counter() - t_start,
+        notes=tuple(notes), runtime_s=time.perf_counter() - t_start, cached_runs=cached,
     )  # fmt: skip

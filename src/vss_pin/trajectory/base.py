@@ -98,13 +98,21 @@ class Samples:
 # ---------------------------------------------------------------------------
 
 
+#: Range of a duration [s] (or a line's length [m]) that the profiles compute without overflow.
+DURATION_RANGE = (1e-6, 1e6)
+
+
 def _duration(value: float, name: str = "duration") -> float:
+    unit = "m" if name == "length" else "s"
     try:
         d = float(value)
     except (TypeError, ValueError) as exc:
-        raise InputError(f"`{name}` must be a number of seconds, got {value!r}") from exc
+        raise InputError(f"`{name}` must be a number [{unit}], got {value!r}") from exc
     if not (math.isfinite(d) and d > 0.0):
-        raise InputError(f"`{name}` must be finite and > 0 [s], got {value!r}")
+        raise InputError(f"`{name}` must be finite and > 0 [{unit}], got {value!r}")
+    lo, hi = DURATION_RANGE
+    if not lo <= d <= hi:  # found by tests/test_fuzz.py: 1e308 or 1e-308 overflowed in the profiles
+        raise InputError(f"`{name}` = {d:.3g} {unit} is outside [{lo:g}, {hi:g}] {unit}")
     return d
 
 
