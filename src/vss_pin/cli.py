@@ -453,6 +453,11 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(exc: BaseException) -> str:
+    """The message of ``exc`` on one line (some list their reasons on several)."""
+    return " ".join(str(exc).split())
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``vss-pin``; return the exit status."""
     parser = build_parser()
@@ -460,14 +465,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parse_args(parser, argv)
     except ConfigError as exc:
         prog = " ".join(x for x in ("vss-pin", getattr(exc, "command", None)) if x)
-        print(f"{prog}: error: {exc}", file=sys.stderr)
+        print(f"{prog}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("default")
             return int(args.func(args) or 0)
     except (VSSError, ConfigError) as exc:
-        print(f"vss-pin {args.command}: error: {exc}", file=sys.stderr)
+        print(f"vss-pin {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # an output that cannot be written (a full disk, a read-only folder...)
+        where = f" ({exc.filename})" if exc.filename else ""
+        print(f"vss-pin {args.command}: error: {exc.strerror or exc}{where}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"vss-pin {args.command}: interrupted", file=sys.stderr)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 import tokenize
@@ -75,6 +76,39 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def _check_meta(path: Path, meta: dict) -> None:
+    """Check that the metadata that summary, metrics and to_html read has the types ``allocate`` writes."""
+
+    def count(key: str) -> int:
+        value = meta.get(key)
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ResultFileError(f"{path}: corrupted metadata: {key!r} = {value!r} is not an integer >= 1")
+        return value
+
+    count("nq")
+    nv = count("nv")
+    names = meta.get("joint_names")
+    if not isinstance(names, list) or len(names) != nv or not all(isinstance(x, str) for x in names):
+        raise ResultFileError(f"{path}: corrupted metadata: 'joint_names' is not a list of {nv} names")
+    options = meta.get("options")
+    dt = options.get("dt") if isinstance(options, dict) else None
+    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
+        raise ResultFileError(f"{path}: corrupted metadata: 'options' has no sampling period dt > 0")
+    lam = meta.get("lam")
+    if lam is not None and (
+        not isinstance(lam, list)
+        or len(lam) != nv
+        or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in lam)
+    ):
+        raise ResultFileError(f"{path}: corrupted metadata: 'lam' is not null or a list of {nv} numbers")
+    for key in ("robot", "robot_source", "label", "ee_frame"):
+        if meta.get(key) is not None and not isinstance(meta[key], str):
+            raise ResultFileError(f"{path}: corrupted metadata: {key!r} is not a string")
+    dirs = meta.get("package_dirs", [])
+    if not isinstance(dirs, list) or not all(isinstance(x, str) for x in dirs):
+        raise ResultFileError(f"{path}: corrupted metadata: 'package_dirs' is not a list of folders")
 
 
 @dataclass
@@ -243,14 +277,19 @@ class RunResult:
             meta = json.loads(data.pop("meta_json").tobytes().decode("utf-8"))
         except (UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise ResultFileError(f"{path}: corrupted metadata ({exc})") from exc
-        if not isinstance(meta, dict) or meta.get("format") != FORMAT_VERSION:
+        if not isinstance(meta, dict):
+            raise ResultFileError(f"{path}: corrupted metadata (a JSON {type(meta).__name__}, not an object)")
+        if meta.get("format") != FORMAT_VERSION:
             raise ResultFileError(f"{path}: unsupported result format {meta.get('format')!r}")
+        _check_meta(path, meta)
         n_t = data["t"].shape[0] if data["t"].ndim == 1 else -1
         nq, nv = meta.get("nq"), meta.get("nv")
         for k in _SERIES:
             arr = data[k]
-            if arr.dtype.kind != "f" or arr.shape[0] != n_t:
-                raise ResultFileError(f"{path}: series {k!r} has shape {arr.shape}, expected {n_t} rows")
+            if arr.dtype.kind != "f" or arr.ndim == 0 or arr.shape[0] != n_t:
+                raise ResultFileError(
+                    f"{path}: series {k!r} is {arr.dtype} of shape {arr.shape}, expected floats, {n_t} rows"
+                )
         if data["q"].shape[1:] != (nq,) or data["e"].shape[1:] != (nv,):
             raise ResultFileError(f"{path}: series shapes do not match nq={nq}, nv={nv}")
         if robot is not None and (
