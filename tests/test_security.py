@@ -1,0 +1,315 @@
+"""Security checks: data is parsed as data, no pickle is loaded, files are written atomically and only where
+asked, the viewer listens on the loopback only, and recorded HTML references nothing external.
+
+The source checks read ``src/vss_pin`` with :mod:`ast` (not grep), so ``model.eval`` or
+``re.compile`` are not false alarms and a forbidden call cannot hide behind line breaks.
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import vss_pin
+from vss_pin import load_robot
+from vss_pin.cli import build_parser
+from vss_pin.errors import ConfigError
+
+SRC = Path(vss_pin.__file__).resolve().parent
+FILES = sorted(SRC.rglob("*.py"))
+
+
+def _tree(path: Path) -> ast.Module:
+    return ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+
+
+def _name(node: ast.AST) -> str:
+    """Dotted name of a call's function: ``np.load``, ``pickle.loads``, ``eval``..."""
+    if isinstance(node, ast.Name):
+        return node.id
+    if isinstance(node, ast.Attribute):
+        return f"{_name(node.value)}.{node.attr}"
+    return ""
+
+
+def _calls(path: Path):
+    """(call node, dotted name, enclosing function name) for every call in a file."""
+    out = []
+
+    def visit(node: ast.AST, func: str) -> None:
+        for child in ast.iter_child_nodes(node):
+            inner = child.name if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)) else func
+            if isinstance(child, ast.Call):
+                out.append((child, _name(child.func), inner))
+            visit(child, inner)
+
+    visit(_tree(path), "<module>")
+    return out
+
+
+def _where(path: Path, node: ast.AST) -> str:
+    return f"{path.relative_to(SRC.parent)}:{node.lineno}"
+
+
+def test_the_source_tree_is_scanned():
+    assert len(FILES) > 20 and (SRC / "robot.py") in FILES and (SRC / "studies" / "paper.py") in FILES
+
+
+# ---------------------------------------------------------------------------
+# Nothing is evaluated, nothing is unpickled
+# ---------------------------------------------------------------------------
+
+FORBIDDEN = {
+    "eval", "exec", "compile", "__import__", "pickle.load", "pickle.loads", "pickle.Unpickler",
+    "marshal.load", "marshal.loads", "shelve.open", "yaml.load", "yaml.unsafe_load", "dill.load",
+    "dill.loads", "cloudpickle.load", "cloudpickle.loads", "os.system", "os.popen", "jsonpickle.decode",
+}  # fmt: skip
+
+
+def test_no_eval_exec_or_unpickling_in_the_library():
+    bad = [
+        f"{_where(p, node)}: {name}()"
+        for p in FILES
+        for node, name, _ in _calls(p)
+        if name in FORBIDDEN or name in ("builtins.eval", "builtins.exec")
+    ]
+    assert not bad, "forbidden calls:\n" + "\n".join(bad)
+    text = "\n".join(p.read_text(encoding="utf-8") for p in FILES)
+    assert "allow_pickle=True" not in text.replace(" ", "")
+    assert not re.search(r"\bimport\s+(pickle|dill|cloudpickle|shelve|marshal)\b", text)
+
+
+def test_every_numpy_load_refuses_pickles():
+    loads = [(p, node) for p in FILES for node, name, _ in _calls(p) if name in ("np.load", "numpy.load")]
+    assert loads, "no np.load found: the scanner is broken"
+    for p, node in loads:
+        kw = {k.arg: k.value for k in node.keywords}
+        value = kw.get("allow_pickle")
+        assert isinstance(value, ast.Constant) and value.value is False, (
+            f"{_where(p, node)}: pass allow_pickle=False"
+        )
+
+
+def test_no_shell_in_subprocesses():
+    for p in FILES:
+        for node, name, _ in _calls(p):
+            if name.startswith("subprocess."):
+                shell = [k for k in node.keywords if k.arg == "shell"]
+                assert not shell or (
+                    isinstance(shell[0].value, ast.Constant) and shell[0].value.value is False
+                )
+
+
+def test_configurations_are_read_with_tomllib_only():
+    for rel in ("config.py", "robot.py", "studies/cases.py"):
+        path = SRC / rel
+        if not path.exists():  # pragma: no cover - a layer that has not landed
+            continue
+        calls = {name for _, name, _ in _calls(path)}
+        assert "tomllib.loads" in calls or "tomllib.load" in calls, rel
+        assert not calls & FORBIDDEN, rel
+
+
+def test_a_config_value_that_looks_like_code_is_a_string(tmp_path):
+    """A TOML value is data: code in it is neither run nor imported, only reported as a bad name."""
+    marker = tmp_path / "pwned"
+    code = f"__import__('pathlib').Path({str(marker)!r}).touch()"
+    path = tmp_path / "run.toml"
+    path.write_text(f'robot = "{code}"\ndesign = "{code}"\n')
+    from vss_pin.config import parse_args
+
+    with pytest.raises(ConfigError, match=r"(no such URDF file|unknown robot|unknown design)"):
+        parse_args(build_parser(), ["simulate", "--config", str(path)])
+    cases = pytest.importorskip("vss_pin.studies.cases")
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(f'[case]\nrobot = "{code}"\ndesign = "{code}"\n')
+    with pytest.raises(ConfigError):
+        cases.load_config(sweep)
+    assert not marker.exists()
+
+
+def test_a_result_file_with_a_pickle_is_refused_without_running_it(tmp_path):
+    """An .npz whose series is an object array (a pickle) that would run code when unpickled."""
+    marker = tmp_path / "pwned"
+
+    class Evil:
+        def __reduce__(self):
+            return (Path.touch, (marker,))
+
+    from vss_pin import RunResult
+    from vss_pin.errors import ResultFileError
+
+    series = {k: np.zeros(3) for k in ("t", "q", "v", "q_ref", "v_ref", "a_ref", "e", "tau", "s", "phi",
+                                       "k_bar", "step_time")}  # fmt: skip
+    series["q"] = np.array([Evil()], dtype=object)
+    np.savez(tmp_path / "evil.npz", **series, meta_json=np.frombuffer(b"{}", dtype=np.uint8))
+    with pytest.raises(ResultFileError, match="allow_pickle=False"):
+        RunResult.load(tmp_path / "evil.npz")
+    assert not marker.exists()
+
+
+# ---------------------------------------------------------------------------
+# Files: written atomically, and only where asked
+# ---------------------------------------------------------------------------
+
+#: Calls that write a file when given a path.
+WRITERS = {"open", "os.open", "os.fdopen", "json.dump", "np.save", "np.savez", "np.savez_compressed",
+           "np.savetxt", "numpy.save", "numpy.savez", "numpy.savez_compressed", "shutil.copy",
+           "shutil.copyfile", "shutil.move"}  # fmt: skip
+WRITER_METHODS = {"write_text", "write_bytes", "savefig", "to_csv", "touch"}
+#: (file, call) pairs that do not write data: the sweep's advisory lock file.
+ALLOWED = {("studies/store.py", "open")}
+
+
+def _writes_to_a_buffer(node: ast.Call) -> bool:
+    """``np.savez(buf, ...)``, ``fig.savefig(buf, ...)``: into a BytesIO ``buf``, written atomically."""
+    return bool(node.args) and isinstance(node.args[0], ast.Name) and node.args[0].id == "buf"
+
+
+def test_every_file_is_written_atomically():
+    """Writes go through a temporary file and os.replace (results.atomic_write_bytes, chains._write_atomic,
+    viz.meshcat._write_atomic); nothing else in the library opens a file for writing."""
+    bad = []
+    for p in FILES:
+        rel = str(p.relative_to(SRC))
+        for node, name, func in _calls(p):
+            method = name.rsplit(".", 1)[-1]
+            if name in WRITERS or method in WRITER_METHODS:
+                if "atomic" in func or _writes_to_a_buffer(node) or (rel, name) in ALLOWED:
+                    continue
+                if name == "open" and not _opens_for_writing(node):
+                    continue
+                bad.append(f"{_where(p, node)}: {name}() in {func}()")
+    assert not bad, "non-atomic writes:\n" + "\n".join(bad)
+
+
+def _opens_for_writing(node: ast.Call) -> bool:
+    mode = (
+        node.args[1]
+        if len(node.args) > 1
+        else next((k.value for k in node.keywords if k.arg == "mode"), None)
+    )
+    if mode is None:
+        return False
+    return not isinstance(mode, ast.Constant) or bool(set(str(mode.value)) & set("wax+"))
+
+
+def test_atomic_helpers_replace_a_temporary_file():
+    for rel, func in (("results.py", "atomic_write_bytes"), ("chains.py", "_write_atomic"),
+                      ("viz/meshcat.py", "_write_atomic")):  # fmt: skip
+        names = {name for _, name, f in _calls(SRC / rel) if f == func}
+        assert {"tempfile.mkstemp", "os.replace"} <= names, (rel, func, names)
+
+
+def test_sweep_paths_cannot_leave_the_output_directory():
+    cases = pytest.importorskip("vss_pin.studies.cases")
+    for bad in ("../x", "a/../../x", "/etc/passwd", "~/x", "C:\\x", "\\\\server\\share", "..\\x", "", ".",
+                "a/..", "C:x"):  # fmt: skip
+        with pytest.raises(ConfigError):
+            cases.safe_relative_path(bad, "runs_dir")
+    assert cases.safe_relative_path("a/./b", "runs_dir") == "a/b"
+    store = pytest.importorskip("vss_pin.studies.store")
+    with pytest.raises(ConfigError):
+        store.SweepStore(Path("/tmp/nowhere-vss"), runs_dir="../escape")
+
+
+def test_the_paper_study_writes_only_inside_its_folder(tmp_path):
+    """Every path the study names lies under DIR (its cache in DIR/.runs)."""
+    from vss_pin.studies import paper
+
+    tree = _tree(SRC / "studies" / "paper.py")
+    for node in ast.walk(tree):  # every path it writes is `out / ...` or the cache's folder
+        if isinstance(node, ast.Call) and _name(node.func) in (
+            "atomic_write_text",
+            "atomic_write_bytes",
+            "_figure",
+        ):
+            first = node.args[0]
+            assert isinstance(first, (ast.BinOp, ast.Name)), ast.unparse(first)
+            text = ast.unparse(first)
+            assert text.startswith(("out /", "path", "run_path", "probe")) or text == "path", text
+    assert paper.RUNS_DIR == ".runs"
+
+
+# ---------------------------------------------------------------------------
+# The viewer listens on the loopback only; recorded HTML is offline
+# ---------------------------------------------------------------------------
+
+
+def test_no_server_binds_anything_but_the_loopback():
+    binds = []
+    for p in FILES:
+        for node, name, _ in _calls(p):
+            if name.rsplit(".", 1)[-1] in ("bind_sockets", "bind", "listen", "create_server", "HTTPServer"):
+                binds.append((p, node, name))
+            for const in ast.walk(node):
+                if isinstance(const, ast.Constant) and const.value in ("0.0.0.0", "::", "", "*"):
+                    kws = {k.arg for k in node.keywords if k.value is const}
+                    assert not kws & {"address", "host"}, f"{_where(p, node)}: binds {const.value!r}"
+    for p, node, _ in binds:
+        address = next((k.value for k in node.keywords if k.arg in ("address", "host")), None)
+        if address is None and len(node.args) > 1:
+            address = node.args[1]
+        if address is None:  # e.g. .listen(sockets): the sockets come from bind_sockets above
+            continue
+        assert isinstance(address, ast.Constant) and address.value == "127.0.0.1", _where(p, node)
+    for p in FILES:
+        text = p.read_text(encoding="utf-8")
+        assert "0.0.0.0" not in text, p
+
+
+def test_live_viewer_is_loopback_by_construction():
+    vm = pytest.importorskip("vss_pin.viz.meshcat")
+    assert vm.LiveViewer.host == "127.0.0.1"
+    calls = {name for _, name, f in _calls(SRC / "viz" / "meshcat.py") if f == "_bind_loopback"}
+    assert "bind_sockets" in calls
+
+
+_EXTERNAL = (
+    r"<script[^>]*\bsrc\s*=",
+    r"<link[^>]*\bhref\s*=\s*(?![\"']?(data:|#))",  # a data: URI (the blank icon) is inline
+    r"(src|href|action|data)\s*=\s*[\"']?(https?:|ftp:)?//",
+    r"@import",
+    r"url\(\s*[\"']?(https?:)?//",
+    r"\bfetch\(\s*[\"'`](https?:)?//",
+    r"new\s+WebSocket\(\s*[\"'`]wss?://",
+    r"<(iframe|embed|object)\s[^>]*\b(src|data)\s*=",
+)
+
+
+def _assert_offline(html: str, what: str) -> None:
+    for pattern in _EXTERNAL:
+        m = re.search(pattern, html, flags=re.I)
+        assert not m, f"{what}: external reference {html[max(0, m.start() - 40) : m.end() + 60]!r}"
+
+
+def test_recorded_html_references_nothing_external(tmp_path):
+    vm = pytest.importorskip("vss_pin.viz.meshcat")
+    from vss_pin import RunResult, Uncertainty, VSSController, estimate_bounds, simulate
+    from vss_pin.trajectory import JointQuintic
+
+    robot = load_robot("two_link")
+    unc = Uncertainty()
+    b = estimate_bounds(robot, unc, n_configurations=30, n_plants=4)
+    traj = JointQuintic(robot, robot.q_home, robot.q_home + 0.2, 0.3)
+    runs = {}
+    for design in ("full", "simplified"):
+        c = VSSController(unc.nominal(robot), b, design=design, dt=5e-3)
+        runs[design] = simulate(unc.plant(robot, payload=3.0), c, traj)
+    res = runs["full"]
+    files = {
+        "RunResult.to_html": res.to_html(tmp_path / "run.html", robot=robot),
+        "record_html": vm.record_html(robot, res.t, res.q, q_ref=res.q_ref, path=tmp_path / "rec.html"),
+        "record_comparison_html": vm.record_comparison_html(
+            robot, res.t, {k: r.q for k, r in runs.items()}, q_ref=res.q_ref, path=tmp_path / "cmp.html"
+        ),
+        "write_compare_html": vm.write_compare_html(robot, runs, tmp_path / "wcmp.html"),
+    }
+    for what, path in files.items():
+        _assert_offline(Path(path).read_text(encoding="utf-8"), what)
+    assert isinstance(RunResult.load(res.save(tmp_path / "r.npz")), RunResult)
+    assert not list(tmp_path.glob(".*.tmp"))
