@@ -47,6 +47,13 @@ def _add_uncertainty_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--armature-scale", type=float, default=0.0, help="rotor inertia scale rho_J")
 
 
+def _add_viewer_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--speed", type=float, default=1.0, help="replay speed factor")
+    p.add_argument("--port", type=int, default=None, help="port on 127.0.0.1 (default 7000, or a free one)")
+    p.add_argument("--wait", type=float, default=None, help="stop if no browser connects within this [s]")
+    p.add_argument("--loop", action="store_true", help="replay until Ctrl-C")
+
+
 def default_locked_joints(name: str) -> tuple[str, ...]:
     """Joints locked by default for a named robot (Panda's fingers)."""
     return ("panda_finger_joint1", "panda_finger_joint2") if name == "panda" else ()
@@ -131,7 +138,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.view:
         from .viz.meshcat import serve
 
-        serve(robot, result.t, result.q, q_ref=result.q_ref, speed=args.speed)
+        serve(
+            robot, result.t, result.q, q_ref=result.q_ref, speed=args.speed, port=args.port,
+            wait=args.wait, loop=args.loop, title=f"{robot.name}: {result.label} — vss_pin",
+        )  # fmt: skip
     return 0
 
 
@@ -211,12 +221,14 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
 
 def _cmd_view(args: argparse.Namespace) -> int:
     from .results import RunResult
-    from .robot import load_robot
     from .viz.meshcat import serve
 
     result = RunResult.load(args.run)
-    robot = load_robot(result.meta.get("robot_source") or result.meta["robot"])
-    serve(robot, result.t, result.q, q_ref=result.q_ref, speed=args.speed, port=args.port)
+    robot = result.load_robot()
+    serve(
+        robot, result.t, result.q, q_ref=result.q_ref, speed=args.speed, port=args.port,
+        wait=args.wait, loop=args.loop, title=f"{robot.name}: {result.label} — vss_pin",
+    )  # fmt: skip
     return 0
 
 
@@ -248,6 +260,7 @@ def _regenerate(args: argparse.Namespace) -> str:
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     from .studies.compare import CompareConfig, compare_text, run_compare, write_compare
+    from .viz.meshcat import MAX_COMPARED_RUNS, write_compare_html
 
     config = CompareConfig(
         designs=args.designs, smoothings=args.smoothing, baselines=not args.no_baselines,
@@ -256,8 +269,16 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         n_configurations=args.configurations, bound_plants=args.bound_plants, margin=args.margin,
         progress=not args.no_progress,
     )  # fmt: skip
-    result = run_compare(_load_study(args), _uncertainty(args), config)
+    if args.html and len(config.specs()) > MAX_COMPARED_RUNS:
+        raise ConfigError(
+            f"--html shows at most {MAX_COMPARED_RUNS} controllers side by side, got {len(config.specs())}; "
+            "pick fewer with --designs, --smoothing or --no-baselines"
+        )
+    robot = _load_study(args)
+    result = run_compare(robot, _uncertainty(args), config)
     paths = write_compare(result, args.out, command=_regenerate(args))
+    if args.html and result.runs:
+        paths.append(write_compare_html(robot, result.runs, args.html))
     print(compare_text(result))
     print("wrote " + ", ".join(str(p) for p in paths))
     return 0
@@ -356,7 +377,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="write the run to this .npz file")
     p.add_argument("--html", default=None, help="write a self-contained Meshcat replay")
     p.add_argument("--view", action="store_true", help="replay the run in a live Meshcat viewer")
-    p.add_argument("--speed", type=float, default=1.0, help="replay speed factor")
+    _add_viewer_args(p)
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("sweep", help="run a TOML grid of cases in parallel (resumable)")
@@ -388,8 +409,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("view", help="replay a saved run in a live Meshcat viewer on 127.0.0.1")
     p.add_argument("run", help="a .npz file written by `vss-pin simulate --out`")
-    p.add_argument("--speed", type=float, default=1.0, help="replay speed factor")
-    p.add_argument("--port", type=int, default=None, help="port (default: a free one)")
+    _add_viewer_args(p)
     p.set_defaults(func=_cmd_view)
 
     p = sub.add_parser("paper", help="reproduce the paper's Tables 1 and 3, Figs. 11-14 and claims")
@@ -417,6 +437,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--margin", type=float, default=1.1, help="safety margin mu >= 1 of the bounds")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, help="output directory (compare.csv, compare.md, figures)")
+    p.add_argument("--html", default=None, help="also write the controllers side by side to this HTML file")
     p.set_defaults(func=_cmd_compare)
 
     p = sub.add_parser("feasibility", help="rho(C) and p_min over payload x link uncertainty x armature")

@@ -160,6 +160,8 @@ class RunResult:
             "format": FORMAT_VERSION,
             "robot": plant.name,
             "robot_source": plant.source,
+            "package_dirs": list(plant.package_dirs),
+            "ee_frame": plant.ee_frame,
             "joint_names": plant.joint_names,
             "nq": nq,
             "nv": nv,
@@ -301,11 +303,81 @@ class RunResult:
             )
         return cls(**{k: data[k] for k in _SERIES}, meta=meta)
 
+    def load_robot(self) -> Robot:
+        """Load the robot of the run again, e.g. to view the run.
+
+        The run records its robot's name, URDF, mesh folders, joints and
+        end-effector frame. The robot is loaded by name (``"ur5"`` for a run of
+        ``"ur5:plant"``) when that name gives the same URDF, otherwise from the
+        URDF and its mesh folders; joints the run does not have (e.g. Panda's
+        fingers) are locked.
+
+        Returns:
+            The payload-free robot, with the run's joints and end-effector frame.
+
+        Raises:
+            ResultFileError: the run names no robot, or the robot found now has
+                other joints than the run.
+            RobotLoadError: the URDF cannot be loaded any more.
+        """
+        from .robot import load_robot, robot_names
+
+        source = self.meta.get("robot_source")
+        name = str(self.meta.get("robot") or "").split(":")[0]
+        joints = self.meta.get("joint_names")
+        ee_frame = self.meta.get("ee_frame")
+
+        def load(src: str, **kw: Any) -> Robot:
+            robot = load_robot(src, ee_frame=ee_frame, **kw)
+            if joints is not None and robot.joint_names != joints and set(joints) <= set(robot.joint_names):
+                extra = [j for j in robot.joint_names if j not in joints]
+                robot = load_robot(src, ee_frame=ee_frame, locked_joints=extra, **kw)
+            return robot
+
+        robot = load(name) if name in robot_names() else None
+        if robot is not None and source and Path(robot.source).resolve() != Path(source).resolve():
+            robot = None  # a URDF of the same name elsewhere
+        if robot is None:
+            if not source:
+                raise ResultFileError("the run records no robot; pass one, e.g. to_html(path, robot=...)")
+            robot = load(source, package_dirs=self.meta.get("package_dirs", ()), name=name or None)
+        if joints is not None and robot.joint_names != joints:
+            raise ResultFileError(
+                f"the run has joints {joints}, but {source or name} now gives {robot.joint_names}; "
+                "pass the robot of the run, e.g. to_html(path, robot=...)"
+            )
+        return robot
+
     def to_html(self, path: str | os.PathLike, robot: Robot | None = None, **kwargs: Any) -> Path:
-        """Write a self-contained Meshcat replay of the run (see :mod:`vss_pin.viz.meshcat`)."""
-        from .robot import load_robot
-        from .viz.meshcat import record_html
+        """Write a self-contained Meshcat replay of the run (:func:`vss_pin.viz.meshcat.record_html`).
+
+        Args:
+            path: the HTML file to write (atomically; parent folders are created).
+            robot: the robot to draw; default :meth:`load_robot`.
+            **kwargs: passed on to ``record_html`` (``fps``, ``title``, ``overlay``,
+                ``speed``, ...). With ``overlay="sliding"``, ``s`` and ``phi``
+                default to the run's.
+
+        Returns:
+            The path written.
+
+        Raises:
+            InputError: bad options, or ``overlay="sliding"`` on a run without a
+                boundary layer (a baseline controller).
+            ResultFileError: ``robot`` is None and the run's robot cannot be found.
+        """
+        from .errors import InputError
+        from .viz.meshcat import Overlay, record_html
 
         if robot is None:
-            robot = load_robot(self.meta.get("robot_source") or self.meta["robot"])
+            robot = self.load_robot()
+        if Overlay.parse(kwargs.get("overlay")) is Overlay.SLIDING and "phi" not in kwargs:
+            if not np.all(np.isfinite(self.phi)):
+                raise InputError(
+                    f"overlay='sliding' colours |s|/Phi, but {self.label} has no boundary layer "
+                    "(a baseline controller); use overlay='error'"
+                )
+            kwargs.setdefault("s", self.s)
+            kwargs["phi"] = self.phi
+        kwargs.setdefault("title", f"{robot.name}: {self.label} — vss_pin")
         return record_html(robot, self.t, self.q, q_ref=self.q_ref, path=path, **kwargs)
