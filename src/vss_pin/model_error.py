@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
+from numba import njit
 
 from .errors import InputError
 from .robot import Robot
@@ -62,18 +63,43 @@ class OnlineModelError:
         self._Minv = np.empty((len(self._plants), n, n))
         self._dh = np.empty((len(self._plants), n))
         self.n_scenarios = len(self._plants)
-        self._iu = np.triu_indices(n, 1)
+        self._pairs = list(zip(self._models, self._datas, strict=True))
+        self._damp_stack = np.array(self._damp)
+        self(robot.q_home, np.zeros(n))  # compile (or load) the reduction now, not in a control step
 
     def __call__(self, q: np.ndarray, v: np.ndarray, h_hat: np.ndarray | None = None) -> np.ndarray:
         """F(q, v) [rad/s²]; pass ĥ(q, v) [N·m] when it is already known."""
         if h_hat is None:
             h_hat = self.nominal.nonlinear_torques(q, v, self._nom_data)
-        iu = self._iu
-        for i, (m, d, damp) in enumerate(zip(self._models, self._datas, self._damp, strict=True)):
-            self._Minv[i] = pin.computeMinverse(m, d, q)
-            self._Minv[i].T[iu] = self._Minv[i][iu]  # computeMinverse fills the upper triangle
-            self._dh[i] = pin.nonLinearEffects(m, d, q, v) + damp * v
-        self._dh -= h_hat
-        F = np.einsum("kij,kj->ki", np.abs(self._Minv), np.abs(self._dh)).max(axis=0)
+        Minv, nle = self._Minv, self._dh
+        for i, (m, d) in enumerate(self._pairs):
+            Minv[i] = pin.computeMinverse(m, d, q)  # upper triangle only
+            nle[i] = pin.nonLinearEffects(m, d, q, v)
+        F = _worst_weighted_rows(Minv, nle, self._damp_stack, v, h_hat)
         F *= self.margin
         return F
+
+
+@njit(cache=True)
+def _worst_weighted_rows(
+    Minv_upper: np.ndarray, nle: np.ndarray, damping: np.ndarray, v: np.ndarray, h_hat: np.ndarray
+) -> np.ndarray:
+    """Max over scenarios k of Σ_j |(M_k⁻¹)_ij| |nle_k,j + F_v,k,j v_j − ĥ_j| (C3).
+
+    ``Minv_upper[k]`` holds the upper triangle of the symmetric M_k⁻¹, as
+    ``pin.computeMinverse`` leaves it.
+    """
+    K, n = nle.shape
+    out = np.zeros(n)
+    dh = np.empty(n)
+    for k in range(K):
+        for j in range(n):
+            dh[j] = abs(nle[k, j] + damping[k, j] * v[j] - h_hat[j])
+        for i in range(n):
+            acc = 0.0
+            for j in range(n):
+                a = Minv_upper[k, i, j] if j >= i else Minv_upper[k, j, i]
+                acc += abs(a) * dh[j]
+            if acc > out[i]:
+                out[i] = acc
+    return out
