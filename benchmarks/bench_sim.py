@@ -3,7 +3,7 @@
 Run: ``python benchmarks/bench_sim.py [--quick]``. Everything is measured in this
 one run and printed as ratios, each with its target and PASS/MISS.
 
-1. Cost of one closed-loop control step of ``vss_pin.simulate`` on ``talos_arm``
+1. Cost of one closed-loop control step of ``vss_pin.simulate`` (vss_pin.simulation) on ``talos_arm``
    (full design, balance condition, T = 1 ms, RK4 with 4 substeps) against its
    floor: the controller's own step plus the 16 ``pin.aba`` calls of the plant
    integration (4 substeps x 4 stages). Target: ratio <= 2.

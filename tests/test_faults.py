@@ -35,7 +35,7 @@ from vss_pin import (
 )
 from vss_pin.errors import DiscreteStabilityWarning, DivergenceError, InputError, RobotLoadError
 from vss_pin.robot import SINGULAR_M
-from vss_pin.simulate import V_DIVERGED
+from vss_pin.simulation import V_DIVERGED
 from vss_pin.trajectory import CartesianLine, JointQuintic
 
 LAM, ETA = 40.0, 40.0

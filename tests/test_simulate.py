@@ -1,4 +1,4 @@
-"""Tests of vss_pin.simulate, RunResult and the metrics on real Pinocchio models (theory.md H)."""
+"""Tests of vss_pin.simulation (simulate), RunResult and the metrics on real Pinocchio models (H)."""
 
 from __future__ import annotations
 

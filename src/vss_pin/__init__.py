@@ -7,8 +7,6 @@ has no side effects (no server, no file written, no model loaded).
 from __future__ import annotations
 
 import importlib
-import sys
-import types
 from typing import Any
 
 __version__ = "0.1.0"
@@ -38,7 +36,7 @@ _EXPORTS = {
     "JointViaPoints": "trajectory",
     "CartesianLine": "trajectory",
     "Hold": "trajectory",
-    "simulate": "simulate",
+    "simulate": "simulation",
     "RunResult": "results",
     "Metrics": "metrics",
     # sweeps
@@ -70,21 +68,3 @@ def __getattr__(name: str) -> Any:
 def __dir__() -> list[str]:
     return __all__
 
-
-class _Package(types.ModuleType):
-    """The package's module type: an exported function keeps its name when its submodule loads.
-
-    ``simulate`` is both a public function and the submodule ``vss_pin.simulate``.
-    The first import of that submodule (``from .simulate import simulate`` inside
-    the package, e.g. by ``vss_pin.studies``) makes Python bind ``vss_pin.simulate``
-    to the *module*, so ``vss_pin.simulate(...)`` and ``from vss_pin import simulate``
-    then gave the module, depending on import order. Bind the function instead.
-    """
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        if isinstance(value, types.ModuleType) and _EXPORTS.get(name) == name:
-            value = getattr(value, name, value)  # `errors` has no `errors`: stays the module
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package

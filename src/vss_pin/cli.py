@@ -108,7 +108,7 @@ def _cmd_bounds(args: argparse.Namespace) -> int:
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from .bounds import estimate_bounds
     from .controllers.vss import VSSController
-    from .simulate import simulate
+    from .simulation import simulate
     from .trajectory import CartesianLine
 
     robot = _load(args)

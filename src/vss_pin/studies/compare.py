@@ -55,7 +55,7 @@ from ..controllers.vss import Design, Smoothing, VSSController
 from ..errors import DivergenceError, InfeasibleBoundsError, InputError
 from ..results import RunResult, atomic_write_text
 from ..robot import Robot
-from ..simulate import simulate
+from ..simulation import simulate
 from ..uncertainty import Uncertainty
 from .common import (
     RunSummary,

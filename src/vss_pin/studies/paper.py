@@ -130,7 +130,7 @@ from ..controllers.vss import VSSController
 from ..errors import InputError, ResultFileError, VSSWarning
 from ..results import _READ_ERRORS, RunResult, atomic_write_bytes, atomic_write_text
 from ..robot import Robot, load_robot
-from ..simulate import simulate
+from ..simulation import simulate
 from ..trajectory import CartesianLine
 from ..uncertainty import Uncertainty
 

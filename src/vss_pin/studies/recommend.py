@@ -51,7 +51,7 @@ from ..controllers.vss import Design, Smoothing, VSSController
 from ..errors import DivergenceError, InfeasibleBoundsError, InputError, VSSWarning
 from ..results import atomic_write_text
 from ..robot import Robot
-from ..simulate import simulate
+from ..simulation import simulate
 from ..trajectory import Trajectory
 from ..uncertainty import Uncertainty
 from .common import (

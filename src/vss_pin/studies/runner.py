@@ -201,7 +201,7 @@ def run_case(case: SweepCase, save_run: bool = False) -> CaseOutcome:
     from .. import __version__
     from ..controllers.vss import VSSController
     from ..errors import VSSError
-    from ..simulate import simulate
+    from ..simulation import simulate
 
     t_start = time.perf_counter()
     seed = case.effective_noise_seed
