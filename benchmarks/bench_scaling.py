@@ -138,7 +138,7 @@ def main() -> None:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from vss_pin.results import atomic_write_bytes
+        from vss_pin.viz.plots import save_png
 
         fig, ax = plt.subplots(figsize=(6, 4))
         for d in DESIGNS:
@@ -150,11 +150,7 @@ def main() -> None:
         ax.set_title("VSS step cost on n_link_chain(n)")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend()
-        import io
-
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-        atomic_write_bytes(args.plot, buf.getvalue())
+        save_png(fig, args.plot, dpi=110, bbox_inches="tight")
         print(f"wrote {args.plot}")
 
 

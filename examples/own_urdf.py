@@ -18,7 +18,6 @@ Output: own_urdf.png in DIR (the URDF goes to a temporary directory).
 from __future__ import annotations
 
 import argparse
-import io
 import os
 import tempfile
 from pathlib import Path
@@ -30,8 +29,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import vss_pin
-from vss_pin.results import atomic_write_bytes, atomic_write_text
+from vss_pin.results import atomic_write_text
 from vss_pin.trajectory import CartesianLine
+from vss_pin.viz.plots import save_png
 
 
 def _link(name: str, length: float, mass: float, radius: float) -> str:
@@ -116,14 +116,7 @@ def main(quick: bool, out: Path) -> Path:
         fontsize=9,
     )
     fig.tight_layout()
-    return _save(fig, out / "own_urdf.png")
-
-
-def _save(fig, path: Path) -> Path:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=80)
-    plt.close(fig)
-    return atomic_write_bytes(path, buf.getvalue())  # temporary file + rename
+    return save_png(fig, out / "own_urdf.png", dpi=80)  # temporary file + rename
 
 
 if __name__ == "__main__":

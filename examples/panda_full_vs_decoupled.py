@@ -21,7 +21,6 @@ Output: panda_full_vs_decoupled.png in DIR, and the numbers on stdout.
 from __future__ import annotations
 
 import argparse
-import io
 import os
 from pathlib import Path
 
@@ -32,9 +31,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import vss_pin
-from vss_pin.results import atomic_write_bytes
 from vss_pin.studies.compare import coupling_series, coupling_stats, edge_gains
 from vss_pin.trajectory import CartesianLine
+from vss_pin.viz.plots import save_png
 
 
 def main(quick: bool, out: Path) -> Path:
@@ -84,14 +83,7 @@ def main(quick: bool, out: Path) -> Path:
         a.legend(fontsize=7)
     fig.suptitle(f"Panda + 0.1 kg·m² armature, worst vertex, ρ(C) = {bounds.rho:.2f}", fontsize=9)
     fig.tight_layout()
-    return _save(fig, out / "panda_full_vs_decoupled.png")
-
-
-def _save(fig, path: Path) -> Path:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=80)
-    plt.close(fig)
-    return atomic_write_bytes(path, buf.getvalue())  # temporary file + rename
+    return save_png(fig, out / "panda_full_vs_decoupled.png", dpi=80)  # temporary file + rename
 
 
 if __name__ == "__main__":

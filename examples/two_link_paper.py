@@ -15,7 +15,6 @@ Output: two_link_paper.png in DIR, and the table on stdout.
 from __future__ import annotations
 
 import argparse
-import io
 import os
 import warnings
 from pathlib import Path
@@ -27,8 +26,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import vss_pin
-from vss_pin.results import atomic_write_bytes
 from vss_pin.trajectory import CartesianLine
+from vss_pin.viz.plots import save_png
 
 
 def main(quick: bool, out: Path) -> Path:
@@ -76,14 +75,7 @@ def main(quick: bool, out: Path) -> Path:
     axes[0].set_ylabel("e [mrad]")
     axes[0].legend(fontsize=7)
     fig.tight_layout()
-    return _save(fig, out / "two_link_paper.png")
-
-
-def _save(fig, path: Path) -> Path:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=80)
-    plt.close(fig)
-    return atomic_write_bytes(path, buf.getvalue())  # temporary file + rename
+    return save_png(fig, out / "two_link_paper.png", dpi=80)  # temporary file + rename
 
 
 if __name__ == "__main__":

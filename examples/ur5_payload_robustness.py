@@ -14,7 +14,6 @@ Output: ur5_payload_robustness.png in DIR, and a table on stdout.
 from __future__ import annotations
 
 import argparse
-import io
 import os
 from pathlib import Path
 
@@ -25,8 +24,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import vss_pin
-from vss_pin.results import atomic_write_bytes
 from vss_pin.trajectory import CartesianLine
+from vss_pin.viz.plots import save_png
 
 
 def main(quick: bool, out: Path) -> Path:
@@ -71,14 +70,7 @@ def main(quick: bool, out: Path) -> Path:
         a.grid(alpha=0.3)
     fig.suptitle(f"UR5, full design for payload 0–1 kg (G2 bound ≥ {min(bound):.0f} mrad)", fontsize=9)
     fig.tight_layout()
-    return _save(fig, out / "ur5_payload_robustness.png")
-
-
-def _save(fig, path: Path) -> Path:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=80)
-    plt.close(fig)
-    return atomic_write_bytes(path, buf.getvalue())  # temporary file + rename
+    return save_png(fig, out / "ur5_payload_robustness.png", dpi=80)  # temporary file + rename
 
 
 if __name__ == "__main__":

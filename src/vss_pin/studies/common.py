@@ -21,14 +21,13 @@ import re
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import numpy as np
 
 from ..errors import InputError, TrajectoryError
 from ..metrics import compute_metrics
-from ..results import RunResult, atomic_write_bytes, atomic_write_text
+from ..results import RunResult, atomic_write_text
 from ..robot import Robot, load_robot
 from ..trajectory import CartesianLine, JointQuintic, Trajectory
 
@@ -43,7 +42,6 @@ __all__ = [
     "study_trajectory",
     "summarize",
     "write_csv",
-    "write_png",
 ]
 
 _CHAIN_RE = re.compile(r"^(?:chain:|chain)(\d+)$")
@@ -371,21 +369,3 @@ def markdown_table(header: Sequence[str], rows: Iterable[Sequence[object]]) -> s
     return "\n".join(lines)
 
 
-def write_png(path: str | Path, fig: Any, dpi: int = 90) -> Path:
-    """Save a matplotlib figure as PNG atomically and close it."""
-    import matplotlib.pyplot as plt
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
-    plt.close(fig)
-    return atomic_write_bytes(path, buf.getvalue())
-
-
-def pyplot() -> ModuleType:
-    """matplotlib.pyplot on the Agg backend (no display needed)."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    return plt

@@ -57,19 +57,18 @@ from ..results import RunResult, atomic_write_text
 from ..robot import Robot
 from ..simulation import simulate
 from ..uncertainty import Uncertainty
+from ..viz.plots import pyplot, save_png
 from .common import (
     RunSummary,
     StudySettings,
     fmt,
     markdown_table,
     parse_list,
-    pyplot,
     reference_ranges,
     settings_for,
     study_trajectory,
     summarize,
     write_csv,
-    write_png,
 )
 
 __all__ = [
@@ -730,7 +729,7 @@ def _figures(result: CompareResult, out: Path) -> list[Path]:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
-    paths.append(write_png(out / "compare_errors.png", fig))
+    paths.append(save_png(fig, out / "compare_errors.png"))
 
     labels = list(dict.fromkeys(r.controller for r in result.rows))
     metrics = [
@@ -761,7 +760,7 @@ def _figures(result: CompareResult, out: Path) -> list[Path]:
     axes[0].legend(fontsize=7)
     fig.suptitle(f"{result.robot}: {_theta(result.uncertainty)}", fontsize=9)
     fig.tight_layout()
-    paths.append(write_png(out / "compare_bars.png", fig))
+    paths.append(save_png(fig, out / "compare_bars.png"))
 
     cpl = [lab for lab in result.runs if lab.split("/")[0] in ("full", "decoupled")]
     if cpl and result.bounds is not None:
@@ -775,7 +774,7 @@ def _figures(result: CompareResult, out: Path) -> list[Path]:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
         fig.tight_layout()
-        paths.append(write_png(out / "compare_coupling.png", fig))
+        paths.append(save_png(fig, out / "compare_coupling.png"))
     return paths
 
 

@@ -39,7 +39,8 @@ from ..errors import InfeasibleBoundsError, InputError
 from ..results import atomic_write_text
 from ..robot import Robot
 from ..uncertainty import Uncertainty
-from .common import fmt, markdown_table, pyplot, write_csv, write_png
+from ..viz.plots import pyplot, save_png
+from .common import fmt, markdown_table, write_csv
 
 __all__ = [
     "FeasibilityCell",
@@ -455,7 +456,7 @@ def _heatmap(result: FeasibilityResult, path: Path) -> Path:
     if im is not None:
         fig.colorbar(im, ax=axes[0].tolist(), shrink=0.85, label="ρ(C) (feasible < 1)")
     fig.suptitle(f"{result.robot}: where the full design is feasible (ρ < 1 and P_ii > 0)", fontsize=9)
-    return write_png(path, fig)
+    return save_png(fig, path)
 
 
 CSV_HEADER = ("robot", "armature_kg_m2", "inertia", "payload_max_kg", "rho", "p_min", "status", "elapsed_s")

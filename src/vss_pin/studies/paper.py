@@ -133,6 +133,7 @@ from ..robot import Robot, load_robot
 from ..simulation import simulate
 from ..trajectory import CartesianLine
 from ..uncertainty import Uncertainty
+from ..viz.plots import save_png
 
 __all__ = [
     "DeltaSearch",
@@ -1232,9 +1233,7 @@ def _figure(path: Path, title: str, columns: Sequence[tuple[str, RunResult, int]
             row.axvline(t_motion, color="0.6", ls=":", lw=0.8)
             row.grid(True, lw=0.3)
     fig.suptitle(title, fontsize=10)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=90)
-    return atomic_write_bytes(path, buf.getvalue())
+    return save_png(fig, path, dpi=90)
 
 
 # ---------------------------------------------------------------------------

@@ -27,7 +27,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
-from ..results import atomic_write_bytes, atomic_write_text
+from ..results import atomic_write_text
+from ..viz.plots import save_png
 from .cases import SweepCase
 from .sweep import SweepResult, sweep
 
@@ -249,8 +250,6 @@ def write_histograms(result: RobustnessResult, path: str | os.PathLike) -> Path:
     Each panel marks the median and the 95th percentile; the |s|/Φ panel marks
     G1's limit 1.
     """
-    import io
-
     from matplotlib.figure import Figure  # no pyplot: no global backend, no window
     from matplotlib.ticker import MaxNLocator
 
@@ -280,6 +279,4 @@ def write_histograms(result: RobustnessResult, path: str | os.PathLike) -> Path:
         f"{result.n_plants} plants from the uncertainty set ran"
         + (f", {len(result.failures)} failed" if result.failures else "")
     )
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    return atomic_write_bytes(path, buf.getvalue())
+    return save_png(fig, path, dpi=110)
