@@ -12,8 +12,6 @@ import sys
 import warnings
 from collections.abc import Sequence
 
-import numpy as np
-
 from .config import parse_args
 from .errors import ConfigError, VSSError
 
@@ -109,14 +107,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from .bounds import estimate_bounds
     from .controllers.vss import VSSController
     from .simulation import simulate
+    from .studies.common import reference_ranges
     from .trajectory import CartesianLine
 
     robot = _load(args)
     unc = _uncertainty(args)
     traj = CartesianLine.default_for(robot, length=args.length, duration=args.duration)
-    ref = traj.sample_many(np.linspace(0.0, traj.duration, 200))
-    v_max = 1.5 * np.abs(ref.v).max(axis=0) + 0.1
-    u_max = 2.0 * np.abs(ref.a).max(axis=0) + args.eta + 1.0
+    v_max, u_max = reference_ranges(traj, args.eta)
     bounds = estimate_bounds(robot, unc, v_max=v_max, u_max=u_max, seed=args.seed)
     nominal = unc.nominal(robot)
     controller = VSSController(
