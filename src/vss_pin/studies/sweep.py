@@ -202,9 +202,15 @@ def _abandon(executor: Executor) -> None:
     executor.shutdown(wait=False, cancel_futures=True)
     if hasattr(executor, "terminate_workers"):  # Python >= 3.14
         executor.terminate_workers()
-        return
-    for proc in list((getattr(executor, "_processes", None) or {}).values()):
-        proc.terminate()
+    else:
+        for proc in list((getattr(executor, "_processes", None) or {}).values()):
+            proc.terminate()
+    # Let the pool's manager thread see its dead workers and close its wakeup pipe
+    # now. Otherwise concurrent.futures' exit hook can race it and write to the
+    # closed pipe (OSError: Bad file descriptor, a traceback after Ctrl-C).
+    manager = getattr(executor, "_executor_manager_thread", None)
+    if manager is not None:
+        manager.join(timeout=10.0)
 
 
 # ---------------------------------------------------------------------------
