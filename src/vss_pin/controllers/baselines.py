@@ -27,7 +27,51 @@ def _gains(kp, kd, n: int) -> tuple[np.ndarray, np.ndarray]:
     return kp, kd
 
 
-class ComputedTorque(Controller):
+class _PDLaw(Controller):
+    """What the two baselines share: gains K_p, K_d, a Data of the nominal model, e and ė."""
+
+    LABEL = ""
+
+    def __init__(
+        self, nominal_robot: Robot, kp: float | np.ndarray, kd: float | np.ndarray, *, dt: float = 1e-3
+    ) -> None:
+        self.robot = nominal_robot
+        self.dt = check_dt(dt)
+        self.kp, self.kd = _gains(kp, kd, nominal_robot.nv)
+        self._model = nominal_robot.model
+        self._data = self._model.createData()
+        self._damping = np.array(self._model.damping)
+        self.telemetry = Telemetry(nominal_robot.nv)
+
+    def describe(self) -> dict:
+        """A JSON-serialisable description of the controller."""
+        return {
+            "controller": type(self).__name__,
+            "dt": self.dt,
+            "kp": self.kp.tolist(),
+            "kd": self.kd.tolist(),
+        }
+
+    @property
+    def label(self) -> str:
+        """A short name for tables and legends."""
+        return self.LABEL
+
+    def reset(self, q0: np.ndarray, v0: np.ndarray, t0: float = 0.0, ref: Reference | None = None) -> None:
+        """Nothing to reset: the law is static."""
+        self.telemetry.t = float(t0)
+
+    def _errors(self, t: float, q: np.ndarray, v: np.ndarray, ref: Reference) -> Telemetry:
+        """Check the inputs and fill e = q ⊖ q_d and ė = v − v_d (B1) in the telemetry."""
+        self._check_state(q, v, ref)
+        tel = self.telemetry
+        tel.e[:] = pin.difference(self._model, ref.q, q)
+        np.subtract(v, ref.v, out=tel.e_dot)
+        tel.t = t
+        return tel
+
+
+class ComputedTorque(_PDLaw):
     """Computed torque on the nominal model: τ = M̂(a_d − K_d ė − K_p e) + ĥ (F4).
 
     Args:
@@ -38,17 +82,7 @@ class ComputedTorque(Controller):
         dt: sampling period T [s].
     """
 
-    def __init__(
-        self, nominal_robot: Robot, kp: float | np.ndarray, kd: float | np.ndarray, *, dt: float = 1e-3
-    ):
-        self.robot = nominal_robot
-        self.dt = check_dt(dt)
-        self.kp, self.kd = _gains(kp, kd, nominal_robot.nv)
-        self._model = nominal_robot.model
-        self._data = self._model.createData()
-        self._damping = np.array(self._model.damping)
-        self._iu = np.triu_indices(nominal_robot.nv, 1)
-        self.telemetry = Telemetry(nominal_robot.nv)
+    LABEL = "computed-torque"
 
     @classmethod
     def matching(cls, nominal_robot: Robot, lam: float | np.ndarray, *, dt: float = 1e-3) -> ComputedTorque:
@@ -56,37 +90,15 @@ class ComputedTorque(Controller):
         lam = as_joint_vector(lam, nominal_robot.nv, "lam")
         return cls(nominal_robot, lam**2, 2 * lam, dt=dt)
 
-    def describe(self) -> dict:
-        """A JSON-serialisable description of the controller."""
-        return {"controller": "ComputedTorque", "dt": self.dt, "kp": self.kp.tolist(), "kd": self.kd.tolist()}
-
-    @property
-    def label(self) -> str:
-        """A short name for tables and legends."""
-        return "computed-torque"
-
-    def reset(self, q0: np.ndarray, v0: np.ndarray, t0: float = 0.0, ref: Reference | None = None) -> None:
-        """Nothing to reset: the law is static."""
-        self.telemetry.t = float(t0)
-
     def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: Reference) -> np.ndarray:
-        """τ = M̂(a_d − K_d ė − K_p e) + ĥ [N·m]."""
-        self._check_state(q, v, ref)
-        tel = self.telemetry
-        e = pin.difference(self._model, ref.q, q)
-        tel.e[:] = e
-        np.subtract(v, ref.v, out=tel.e_dot)
-        np.subtract(ref.a, self.kd * tel.e_dot + self.kp * e, out=tel.u_hat)
-        pin.crba(self._model, self._data, q)
-        M = self._data.M
-        M.T[self._iu] = M[self._iu]
-        h = pin.nonLinearEffects(self._model, self._data, q, v) + self._damping * v
-        np.add(M @ tel.u_hat, h, out=tel.tau)
-        tel.t = t
+        """τ = M̂(a_d − K_d ė − K_p e) + ĥ [N·m], as one ``pin.rnea`` plus F̂_v v."""
+        tel = self._errors(t, q, v, ref)
+        np.subtract(ref.a, self.kd * tel.e_dot + self.kp * tel.e, out=tel.u_hat)
+        tel.tau = pin.rnea(self._model, self._data, q, v, tel.u_hat) + self._damping * v
         return tel.tau
 
 
-class PDGravity(Controller):
+class PDGravity(_PDLaw):
     """PD plus gravity compensation: τ = −K_p e − K_d ė + ĝ(q) (F4).
 
     Args:
@@ -96,15 +108,7 @@ class PDGravity(Controller):
         dt: sampling period T [s].
     """
 
-    def __init__(
-        self, nominal_robot: Robot, kp: float | np.ndarray, kd: float | np.ndarray, *, dt: float = 1e-3
-    ):
-        self.robot = nominal_robot
-        self.dt = check_dt(dt)
-        self.kp, self.kd = _gains(kp, kd, nominal_robot.nv)
-        self._model = nominal_robot.model
-        self._data = self._model.createData()
-        self.telemetry = Telemetry(nominal_robot.nv)
+    LABEL = "pd-gravity"
 
     @classmethod
     def matching(
@@ -115,27 +119,9 @@ class PDGravity(Controller):
         m = np.diag(nominal_robot.mass_matrix(nominal_robot.q_home if q is None else q))
         return cls(nominal_robot, lam**2 * m, 2 * lam * m, dt=dt)
 
-    def describe(self) -> dict:
-        """A JSON-serialisable description of the controller."""
-        return {"controller": "PDGravity", "dt": self.dt, "kp": self.kp.tolist(), "kd": self.kd.tolist()}
-
-    @property
-    def label(self) -> str:
-        """A short name for tables and legends."""
-        return "pd-gravity"
-
-    def reset(self, q0: np.ndarray, v0: np.ndarray, t0: float = 0.0, ref: Reference | None = None) -> None:
-        """Nothing to reset: the law is static."""
-        self.telemetry.t = float(t0)
-
     def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: Reference) -> np.ndarray:
         """τ = −K_p e − K_d ė + ĝ(q) [N·m]."""
-        self._check_state(q, v, ref)
-        tel = self.telemetry
-        e = pin.difference(self._model, ref.q, q)
-        tel.e[:] = e
-        np.subtract(v, ref.v, out=tel.e_dot)
+        tel = self._errors(t, q, v, ref)
         g = pin.computeGeneralizedGravity(self._model, self._data, q)
-        np.subtract(g, self.kp * e + self.kd * tel.e_dot, out=tel.tau)
-        tel.t = t
+        tel.tau = g - (self.kp * tel.e + self.kd * tel.e_dot)
         return tel.tau
