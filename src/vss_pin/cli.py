@@ -57,17 +57,21 @@ def default_locked_joints(name: str) -> tuple[str, ...]:
     return ("panda_finger_joint1", "panda_finger_joint2") if name == "panda" else ()
 
 
-def _load(args: argparse.Namespace):
-    from .robot import load_robot
+_OWN_ARMATURE = object()
+
+
+def _load(args: argparse.Namespace, armature: object = _OWN_ARMATURE):
+    """The robot of ``--robot``/ROBOT: a name, a URDF path or ``chain:N`` (a generated chain).
+
+    ``armature`` overrides ``--armature``; ``None`` keeps the robot's own.
+    """
+    from .studies.common import load_study_robot
 
     locked = tuple(j for j in args.lock.split(",") if j) or default_locked_joints(args.robot)
-    return load_robot(
-        args.robot,
-        ee_frame=args.ee_frame,
-        locked_joints=locked,
-        armature=args.armature,
-        damping=args.damping,
-    )
+    return load_study_robot(
+        args.robot, ee_frame=args.ee_frame, locked_joints=locked,
+        armature=args.armature if armature is _OWN_ARMATURE else armature, damping=args.damping,
+    )  # fmt: skip
 
 
 def _uncertainty(args: argparse.Namespace):
@@ -237,17 +241,6 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
-def _load_study(args: argparse.Namespace, armature: float | None = None):
-    """Like _load, and also ``chain:N`` (a generated n-link chain); ``armature`` overrides --armature."""
-    from .studies.common import load_study_robot
-
-    locked = tuple(j for j in args.lock.split(",") if j) or default_locked_joints(args.robot)
-    return load_study_robot(
-        args.robot, ee_frame=args.ee_frame, locked_joints=locked,
-        armature=args.armature if armature is None else armature, damping=args.damping,
-    )  # fmt: skip
-
-
 def _regenerate(args: argparse.Namespace) -> str:
     import shlex
 
@@ -271,7 +264,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
             f"--html shows at most {MAX_COMPARED_RUNS} controllers side by side, got {len(config.specs())}; "
             "pick fewer with --designs, --smoothing or --no-baselines"
         )
-    robot = _load_study(args)
+    robot = _load(args)
     result = run_compare(robot, _uncertainty(args), config)
     paths = write_compare(result, args.out, command=_regenerate(args))
     if args.html and result.runs:
@@ -289,16 +282,7 @@ def _cmd_feasibility(args: argparse.Namespace) -> int:
         n_configurations=args.configurations, n_plants=args.plants, margin=args.margin, seed=args.seed,
         progress=not args.no_progress,
     )  # fmt: skip
-    robot_own = args.armature
-
-    def load(a: float | None):
-        args.armature = None  # None: the robot's own armature
-        try:
-            return _load_study(args, armature=a)
-        finally:
-            args.armature = robot_own
-
-    result = run_feasibility(load, config, name=args.robot)
+    result = run_feasibility(lambda a: _load(args, armature=a), config, name=args.robot)
     for line in largest_lines(result):
         print(line)
     print(
@@ -321,7 +305,7 @@ def _cmd_recommend(args: argparse.Namespace) -> int:
         length=args.length, duration=args.duration, n_configurations=args.configurations,
         bound_plants=args.bound_plants, seed=args.seed,
     )  # fmt: skip
-    rec = run_recommend(_load_study(args), _uncertainty(args), config)
+    rec = run_recommend(_load(args), _uncertainty(args), config)
     print(rec.table())
     print()
     print(f"recommended: {rec.choice or 'none'}")
