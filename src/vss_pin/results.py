@@ -177,16 +177,24 @@ class RunResult:
         )  # fmt: skip
 
     def record(
-        self, i: int, t: float, q: np.ndarray, v: np.ndarray, ref: Reference, tau: np.ndarray, tel: Telemetry
+        self,
+        i: int,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        ref: Reference,
+        e: np.ndarray,
+        tau: np.ndarray,
+        tel: Telemetry,
     ) -> None:
-        """Store sample i (used by simulate)."""
+        """Store sample i (used by simulate); ``e`` is the plant's true error q ⊖ q_d."""
         self.t[i] = t
         self.q[i] = q
         self.v[i] = v
         self.q_ref[i] = ref.q
         self.v_ref[i] = ref.v
         self.a_ref[i] = ref.a
-        self.e[i] = tel.e
+        self.e[i] = e
         self.tau[i] = tau
         self.s[i] = tel.s
         self.phi[i] = tel.phi

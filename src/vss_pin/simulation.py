@@ -358,7 +358,6 @@ def simulate(
     sample = trajectory.sample
     record = rec.record
     step_time = rec.step_time
-    rec_e = rec.e
     model = plant.model
     difference = pin.difference
     substeps = opts.substeps
@@ -389,8 +388,7 @@ def simulate(
             tau_applied, tau_hold = tau_hold, tau_new.copy()
         else:
             tau_applied = tau_new
-        record(i, t, q, v, ref, tau_applied, tel)
-        rec_e[i] = difference(model, ref.q, q)  # true error; tel.e is the measured one
+        record(i, t, q, v, ref, difference(model, ref.q, q), tau_applied, tel)  # true error, not tel.e
         if i == last:
             break
         q_prev, v_prev = q, v
